@@ -1,0 +1,1 @@
+"""The design pipeline: excitation, FRF estimation, fitting, H-infinity, beta iteration, export."""

@@ -1,0 +1,288 @@
+"""One FMU instance in a co-simulation, on fmpy's FMU2Slave / FMU3Slave.
+
+fmpy loads the FMU, instantiates it and handles typed get/set; the stepping hot path goes
+straight to the FMU's C functions with preallocated ctypes arrays (:class:`RealPort`), which is
+several times cheaper than fmpy's Python wrappers. Every failing FMI call raises
+:class:`FMUError` carrying the FMU's own log lines.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import shutil
+from collections import deque
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Iterable, Mapping, Sequence
+
+import fmpy
+import numpy as np
+from fmpy.fmi1 import FMICallException
+from fmpy.fmi2 import (FMU2Slave, fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE,
+                       fmi2CallbackFunctions, fmi2CallbackLoggerTYPE)
+from fmpy.fmi3 import FMU3Slave
+from fmpy.logging import addLoggerProxy
+
+_STATUS = {0: "OK", 1: "Warning", 2: "Discard", 3: "Error", 4: "Fatal", 5: "Pending"}
+
+
+def _is_sequence(value: Any) -> bool:
+    return hasattr(value, "__len__") and not isinstance(value, (str, bytes))
+
+
+class FMUError(RuntimeError):
+    """An FMU returned Discard, Error or Fatal, or could not be loaded; the message names the
+    component, the call and repeats the FMU's log."""
+
+
+@dataclass(frozen=True)
+class PortVariable:
+    name: str
+    value_reference: int
+    type: str  # fmpy type name: Real/Float64, Integer/Int32, Boolean, String
+    causality: str
+    variability: str
+    unit: str | None
+    start: Any
+
+
+class Component:
+    """A loaded and instantiated FMU (FMI 2.0 or 3.0 co-simulation).
+
+    Parameters
+    ----------
+    fmu_path : path of the .fmu file
+    instance_name : name of the instance (also used in messages)
+    logging_on : ask the FMU for its debug messages too
+
+    Use as a context manager, or call :meth:`close`.
+    """
+
+    def __init__(self, fmu_path: str | Path, instance_name: str | None = None, logging_on: bool = False):
+        self.path = Path(fmu_path)
+        if not self.path.is_file():
+            raise FMUError(f"FMU file {self.path} does not exist")
+        self.name = instance_name or self.path.stem
+        self.log: deque[str] = deque(maxlen=200)
+        try:
+            self.model_description = fmpy.read_model_description(str(self.path))
+        except Exception as exc:  # fmpy raises plain exceptions for broken archives or XML
+            raise FMUError(f"{self.name}: cannot read {self.path}: {exc}") from exc
+        md = self.model_description
+        if md.coSimulation is None:
+            raise FMUError(f"{self.name}: {self.path} is not a co-simulation FMU")
+        self.fmi_version = int(md.fmiVersion.split(".")[0])
+        self.variables = {v.name: PortVariable(v.name, v.valueReference, v.type, v.causality, v.variability,
+                                               v.unit or (v.declaredType.unit if v.declaredType else None),
+                                               v.start)
+                          for v in md.modelVariables}
+        self._counts = {}  # FMI 3 arrays: number of elements
+        for v in md.modelVariables:
+            if getattr(v, "dimensions", None):
+                n = 1
+                for d in v.dimensions:
+                    n *= int(d.start) if d.start is not None else 1
+                self._counts[v.name] = n
+        self._unzip = Path(fmpy.extract(str(self.path))).resolve()
+        self._closed = False
+        try:
+            self._instantiate(logging_on)
+        except Exception:
+            shutil.rmtree(self._unzip, ignore_errors=True)
+            raise
+
+    # ------------------------------------------------------------------ set-up
+
+    def _instantiate(self, logging_on: bool) -> None:
+        md = self.model_description
+        kwargs = dict(guid=md.guid, unzipDirectory=str(self._unzip),
+                      modelIdentifier=md.coSimulation.modelIdentifier, instanceName=self.name)
+        try:
+            if self.fmi_version == 2:
+                self.fmu = FMU2Slave(**kwargs)
+                self._callbacks = fmi2CallbackFunctions()
+                self._callbacks.logger = fmi2CallbackLoggerTYPE(self._log2)
+                self._callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(fmpy.calloc)
+                self._callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(fmpy.free)
+                addLoggerProxy(ctypes.byref(self._callbacks))  # formats the FMI 2 printf-style messages
+                self.fmu.instantiate(callbacks=self._callbacks, loggingOn=logging_on)
+            elif self.fmi_version == 3:
+                self.fmu = FMU3Slave(**kwargs)
+                self.fmu.instantiate(loggingOn=logging_on, logMessage=self._log3)
+            else:
+                raise FMUError(f"{self.name}: FMI {md.fmiVersion} is not supported (FMI 2.0 or 3.0 only)")
+        except FMUError:
+            raise
+        except Exception as exc:
+            raise FMUError(f"{self.name}: cannot instantiate {self.path}: {exc}{self._log_text()}") from exc
+        self._c = self.fmu.component
+        self._dll = self.fmu.dll
+        if self.fmi_version == 3:
+            self._step_flags = [ctypes.c_bool(), ctypes.c_bool(), ctypes.c_bool(), ctypes.c_double()]
+            self._step_refs = [ctypes.byref(x) for x in self._step_flags]
+
+    def _log2(self, env, instance_name, status, category, message) -> None:
+        self.log.append(f"[{_STATUS.get(status, status)}] {message.decode(errors='replace')}")
+
+    def _log3(self, env, status, category, message) -> None:
+        self.log.append(f"[{_STATUS.get(status, status)}] {message.decode(errors='replace')}")
+
+    def _log_text(self) -> str:
+        return ("\n  FMU log:\n    " + "\n    ".join(self.log)) if self.log else ""
+
+    def _call(self, what: str, function, *args):
+        """Run a wrapped fmpy call, turning failures into FMUError with the FMU's log."""
+        self.log.clear()
+        try:
+            return function(*args)
+        except FMICallException as exc:
+            raise FMUError(f"{self.name}: {exc}{self._log_text()}") from exc
+        except Exception as exc:
+            raise FMUError(f"{self.name}: {what} failed: {exc}{self._log_text()}") from exc
+
+    def variable(self, name: str) -> PortVariable:
+        try:
+            return self.variables[name]
+        except KeyError:
+            raise FMUError(f"{self.name} ({self.path.name}) has no variable {name!r}") from None
+
+    # ------------------------------------------------------------------ typed access (not the hot path)
+
+    def set_values(self, values: Mapping[str, Any]) -> None:
+        """Set variables by name, converting to each one's FMI type."""
+        for name, value in values.items():
+            v = self.variable(name)
+            vr = [v.value_reference]
+            f = self.fmu
+            if v.type in ("Real", "Float64"):
+                data = [float(x) for x in value] if _is_sequence(value) else [float(value)]
+                call = f.setReal if self.fmi_version == 2 else f.setFloat64
+            elif v.type in ("Integer", "Int32", "Enumeration"):
+                data, call = [int(value)], (f.setInteger if self.fmi_version == 2 else f.setInt32)
+            elif v.type == "Boolean":
+                data, call = [bool(value)], f.setBoolean
+            elif v.type == "String":
+                data, call = [str(value)], f.setString
+            else:
+                raise FMUError(f"{self.name}: variable {name} has type {v.type}, which cannot be set")
+            self._call(f"setting {name} = {value!r}", call, vr, data)
+
+    def get_values(self, names: Iterable[str]) -> list[Any]:
+        """Get variables by name (FMI 3 arrays come back as lists)."""
+        out = []
+        for name in names:
+            v = self.variable(name)
+            f = self.fmu
+            if v.type in ("Real", "Float64"):
+                call = f.getReal if self.fmi_version == 2 else f.getFloat64
+            elif v.type in ("Integer", "Int32", "Enumeration"):
+                call = f.getInteger if self.fmi_version == 2 else f.getInt32
+            elif v.type == "Boolean":
+                call = f.getBoolean
+            elif v.type == "String":
+                call = f.getString
+            else:
+                raise FMUError(f"{self.name}: variable {name} has type {v.type}, which cannot be read")
+            if self.fmi_version == 3:
+                values = self._call(f"getting {name}", call, [v.value_reference], self._counts.get(name, 1))
+            else:
+                values = self._call(f"getting {name}", call, [v.value_reference])
+            values = [x.decode() if isinstance(x, bytes) else x for x in values]
+            out.append(values[0] if name not in self._counts else list(values))
+        return out
+
+    # ------------------------------------------------------------------ life cycle
+
+    def enter_initialization(self, start_time: float = 0.0, stop_time: float | None = None) -> None:
+        if self.fmi_version == 2:
+            self._call("setupExperiment", self.fmu.setupExperiment, None, start_time, stop_time)
+            self._call("enterInitializationMode", self.fmu.enterInitializationMode)
+        else:
+            self._call("enterInitializationMode", self.fmu.enterInitializationMode, None, start_time, stop_time)
+
+    def exit_initialization(self) -> None:
+        self._call("exitInitializationMode", self.fmu.exitInitializationMode)
+
+    def initialize(self, start_time: float = 0.0, parameters: Mapping[str, Any] | None = None,
+                   stop_time: float | None = None) -> None:
+        """Set parameters, then run initialization mode."""
+        if parameters:
+            self.set_values(parameters)
+        self.enter_initialization(start_time, stop_time)
+        self.exit_initialization()
+
+    def do_step(self, time: float, step_size: float) -> None:
+        """One communication step through the raw C function."""
+        if self.fmi_version == 2:
+            status = self._dll.fmi2DoStep(self._c, time, step_size, 1)
+        else:
+            status = self._dll.fmi3DoStep(self._c, time, step_size, True, *self._step_refs)
+        if status > 1:
+            self._raise_status("doStep", status, f" at t = {time:.9g} s with step {step_size:.9g} s")
+
+    def _raise_status(self, what: str, status: int, detail: str = "") -> None:
+        raise FMUError(f"{self.name}: {what}{detail} returned {_STATUS.get(status, status)}{self._log_text()}")
+
+    def real_port(self, names: Sequence[str]) -> "RealPort":
+        """A preallocated fast accessor for the Real/Float64 scalars ``names``."""
+        for name in names:
+            v = self.variable(name)
+            if v.type not in ("Real", "Float64"):
+                raise FMUError(f"{self.name}: {name} is {v.type}, not a real variable")
+        return RealPort(self, list(names))
+
+    def terminate(self) -> None:
+        self._call("terminate", self.fmu.terminate)
+
+    def close(self) -> None:
+        if self._closed:
+            return
+        self._closed = True
+        try:
+            self.fmu.freeInstance()
+        finally:
+            shutil.rmtree(self._unzip, ignore_errors=True)
+
+    def __enter__(self) -> "Component":
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+
+class RealPort:
+    """Fixed list of real scalars of one component, read or written in one raw FMI call.
+
+    ``values`` is a ctypes double array; :meth:`array` gives a numpy view on it.
+    """
+
+    def __init__(self, component: Component, names: list[str]):
+        self.component = component
+        self.names = names
+        n = len(names)
+        self._vrs = (ctypes.c_uint32 * n)(*[component.variables[x].value_reference for x in names])
+        self.values = (ctypes.c_double * n)()
+        self._n = n
+        dll = component._dll
+        if component.fmi_version == 2:
+            get, put = dll.fmi2GetReal, dll.fmi2SetReal
+            self._get_args = (component._c, self._vrs, n, self.values)
+        else:
+            get, put = dll.fmi3GetFloat64, dll.fmi3SetFloat64
+            self._get_args = (component._c, self._vrs, n, self.values, n)
+        self._get, self._put = get, put
+
+    def read(self) -> None:
+        """Fetch the current values into :attr:`values`."""
+        status = self._get(*self._get_args)
+        if status > 1:
+            self.component._raise_status("get", status, f" of {self.names}")
+
+    def write(self) -> None:
+        """Send :attr:`values` to the FMU."""
+        status = self._put(*self._get_args)
+        if status > 1:
+            self.component._raise_status("set", status, f" of {self.names} = {list(self.values)}")
+
+    def array(self) -> np.ndarray:
+        return np.ctypeslib.as_array(self.values)

@@ -1,0 +1,344 @@
+/* FMI 2.0 co-simulation API on top of the shared core (fmu_core.c).
+ * Every function of fmi2Functions.h is exported; what this FMU does not offer (model exchange,
+ * asynchronous steps, derivatives) returns fmi2Error with a logged reason. */
+#include <ctype.h>
+#include <stdarg.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <stdint.h>
+#include <string.h>
+
+#include "fmi2Functions.h"
+#include "fmu_core.h"
+
+#define GET_MODES (MODE_INIT | MODE_STEP | MODE_TERMINATED | MODE_ERROR)
+#define SET_MODES (MODE_INSTANTIATED | MODE_INIT | MODE_STEP)
+
+#define BEGIN(function, allowed)                                   \
+    Instance *inst = (Instance *)c;                                \
+    if (!inst) return fmi2Error;                                   \
+    if (!fmu_allowed(inst, function, allowed)) return fmi2Error
+
+static fmi2Status status2(FmuStatus s) { return (fmi2Status)s; }
+
+static void emit2(const Instance *inst, FmuStatus status, const char *category, const char *message) {
+    /* The FMI 2 logger treats the message as a printf format: escape '%'. */
+    char escaped[4096];
+    size_t j = 0;
+    for (size_t i = 0; message[i] && j + 2 < sizeof(escaped); i++) {
+        if (message[i] == '%') escaped[j++] = '%';
+        escaped[j++] = message[i];
+    }
+    escaped[j] = '\0';
+    fmi2CallbackLogger logger = (fmi2CallbackLogger)inst->host_logger;
+    logger((fmi2ComponentEnvironment)inst->host_environment, inst->instance_name, (fmi2Status)status, category,
+           escaped);
+}
+
+static int hex_value(char ch) {
+    if (ch >= '0' && ch <= '9') return ch - '0';
+    ch = (char)tolower((unsigned char)ch);
+    if (ch >= 'a' && ch <= 'f') return ch - 'a' + 10;
+    return -1;
+}
+
+/* "file:///dir/resources/" (or file:/dir, file://localhost/dir) to "/dir/resources". */
+static char *uri_to_path(const char *uri) {
+    if (!uri || strncmp(uri, "file:", 5) != 0) return NULL;
+    const char *p = uri + 5;
+    if (strncmp(p, "//", 2) == 0) {
+        p += 2;
+        if (strncmp(p, "localhost", 9) == 0) p += 9;
+    }
+    char *path = malloc(strlen(p) + 1);
+    if (!path) return NULL;
+    size_t j = 0;
+    for (size_t i = 0; p[i]; i++) {
+        if (p[i] == '%' && hex_value(p[i + 1]) >= 0 && hex_value(p[i + 2]) >= 0) {
+            path[j++] = (char)(hex_value(p[i + 1]) * 16 + hex_value(p[i + 2]));
+            i += 2;
+        } else {
+            path[j++] = p[i];
+        }
+    }
+    while (j > 1 && path[j - 1] == '/') j--;
+    path[j] = '\0';
+    return path;
+}
+
+/* ------------------------------------------------------------------ common functions */
+
+const char *fmi2GetTypesPlatform(void) { return fmi2TypesPlatform; }
+
+const char *fmi2GetVersion(void) { return fmi2Version; }
+
+static const char *const LOG_CATEGORIES[] = {"logEvents", "logStatusWarning", "logStatusError"};
+
+fmi2Status fmi2SetDebugLogging(fmi2Component c, fmi2Boolean loggingOn, size_t nCategories,
+                               const fmi2String categories[]) {
+    BEGIN("fmi2SetDebugLogging", MODE_ANY);
+    for (size_t i = 0; i < nCategories; i++) {
+        bool known = false;
+        for (size_t k = 0; k < sizeof(LOG_CATEGORIES) / sizeof(LOG_CATEGORIES[0]); k++) {
+            if (categories && categories[i] && strcmp(categories[i], LOG_CATEGORIES[k]) == 0) known = true;
+        }
+        if (!known) {
+            fmu_error(inst, "fmi2SetDebugLogging: unknown log category '%s'",
+                      categories && categories[i] ? categories[i] : "(null)");
+            return fmi2Error;
+        }
+    }
+    inst->logging_on = loggingOn ? true : false;
+    return fmi2OK;
+}
+
+fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2String fmuGUID,
+                              fmi2String fmuResourceLocation, const fmi2CallbackFunctions *functions,
+                              fmi2Boolean visible, fmi2Boolean loggingOn) {
+    (void)visible;
+    fmi2CallbackLogger logger = functions ? functions->logger : NULL;
+    void *env = functions ? functions->componentEnvironment : NULL;
+    const char *name = instanceName ? instanceName : "";
+    if (fmuType != fmi2CoSimulation || !fmuGUID || strcmp(fmuGUID, MODEL_TOKEN) != 0) {
+        if (logger) {
+            logger(env, name, fmi2Error, "logStatusError",
+                   fmuType != fmi2CoSimulation ? "fmi2Instantiate: " MODEL_NAME " supports co-simulation only"
+                                               : "fmi2Instantiate: the GUID does not match this build of " MODEL_NAME);
+        }
+        return NULL;
+    }
+    char *resources = uri_to_path(fmuResourceLocation);
+    Instance *inst = fmu_create(name, resources, loggingOn ? true : false, emit2, (void (*)(void))logger, env);
+    free(resources);
+    if (!inst && logger) logger(env, name, fmi2Error, "logStatusError", "fmi2Instantiate: out of memory");
+    return inst;
+}
+
+void fmi2FreeInstance(fmi2Component c) { fmu_destroy((Instance *)c); }
+
+fmi2Status fmi2SetupExperiment(fmi2Component c, fmi2Boolean toleranceDefined, fmi2Real tolerance,
+                               fmi2Real startTime, fmi2Boolean stopTimeDefined, fmi2Real stopTime) {
+    (void)toleranceDefined; (void)tolerance; (void)stopTimeDefined; (void)stopTime;
+    BEGIN("fmi2SetupExperiment", MODE_INSTANTIATED);
+    return status2(fmu_setup_experiment(inst, startTime));
+}
+
+fmi2Status fmi2EnterInitializationMode(fmi2Component c) {
+    BEGIN("fmi2EnterInitializationMode", MODE_INSTANTIATED);
+    return status2(fmu_enter_initialization(inst));
+}
+
+fmi2Status fmi2ExitInitializationMode(fmi2Component c) {
+    BEGIN("fmi2ExitInitializationMode", MODE_INIT);
+    return status2(fmu_exit_initialization(inst));
+}
+
+fmi2Status fmi2Terminate(fmi2Component c) {
+    BEGIN("fmi2Terminate", MODE_STEP);
+    return status2(fmu_terminate(inst));
+}
+
+fmi2Status fmi2Reset(fmi2Component c) {
+    BEGIN("fmi2Reset", MODE_ANY);
+    return status2(fmu_reset(inst));
+}
+
+/* ------------------------------------------------------------------ values */
+
+static void export_real(void *values, size_t k, const void *stored) { ((fmi2Real *)values)[k] = *(const double *)stored; }
+static void export_integer(void *values, size_t k, const void *stored) {
+    ((fmi2Integer *)values)[k] = *(const int32_t *)stored;
+}
+static void export_boolean(void *values, size_t k, const void *stored) {
+    ((fmi2Boolean *)values)[k] = *(const bool *)stored ? fmi2True : fmi2False;
+}
+static void export_string(void *values, size_t k, const void *stored) { ((fmi2String *)values)[k] = stored; }
+static void import_real(const void *values, size_t k, FmuValue *v) { v->f = ((const fmi2Real *)values)[k]; }
+static void import_integer(const void *values, size_t k, FmuValue *v) { v->i = ((const fmi2Integer *)values)[k]; }
+static void import_boolean(const void *values, size_t k, FmuValue *v) { v->b = ((const fmi2Boolean *)values)[k] != 0; }
+static void import_string(const void *values, size_t k, FmuValue *v) { v->s = ((const fmi2String *)values)[k]; }
+
+#define GETTER(name, fmi_type, var_type, convert)                                                          \
+    fmi2Status name(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, fmi_type value[]) {      \
+        BEGIN(#name, GET_MODES);                                                                           \
+        return status2(fmu_get_values(inst, #name, var_type, false, vr, nvr, value, SIZE_MAX, convert));   \
+    }
+#define SETTER(name, fmi_type, var_type, convert)                                                          \
+    fmi2Status name(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, const fmi_type value[]) { \
+        BEGIN(#name, SET_MODES);                                                                           \
+        return status2(fmu_set_values(inst, #name, var_type, false, vr, nvr, value, SIZE_MAX, convert));   \
+    }
+
+GETTER(fmi2GetReal, fmi2Real, VT_FLOAT64, export_real)
+GETTER(fmi2GetInteger, fmi2Integer, VT_INT32, export_integer)
+GETTER(fmi2GetBoolean, fmi2Boolean, VT_BOOLEAN, export_boolean)
+GETTER(fmi2GetString, fmi2String, VT_STRING, export_string)
+SETTER(fmi2SetReal, fmi2Real, VT_FLOAT64, import_real)
+SETTER(fmi2SetInteger, fmi2Integer, VT_INT32, import_integer)
+SETTER(fmi2SetBoolean, fmi2Boolean, VT_BOOLEAN, import_boolean)
+SETTER(fmi2SetString, fmi2String, VT_STRING, import_string)
+
+/* ------------------------------------------------------------------ FMU state */
+
+fmi2Status fmi2GetFMUstate(fmi2Component c, fmi2FMUstate *FMUstate) {
+    BEGIN("fmi2GetFMUstate", MODE_ANY);
+    return status2(fmu_get_state(inst, "fmi2GetFMUstate", FMUstate));
+}
+
+fmi2Status fmi2SetFMUstate(fmi2Component c, fmi2FMUstate FMUstate) {
+    BEGIN("fmi2SetFMUstate", MODE_ANY);
+    return status2(fmu_set_state(inst, "fmi2SetFMUstate", FMUstate));
+}
+
+fmi2Status fmi2FreeFMUstate(fmi2Component c, fmi2FMUstate *FMUstate) {
+    BEGIN("fmi2FreeFMUstate", MODE_ANY);
+    return status2(fmu_free_state(inst, "fmi2FreeFMUstate", FMUstate));
+}
+
+fmi2Status fmi2SerializedFMUstateSize(fmi2Component c, fmi2FMUstate FMUstate, size_t *size) {
+    BEGIN("fmi2SerializedFMUstateSize", MODE_ANY);
+    (void)FMUstate;
+    if (!size) {
+        fmu_error(inst, "fmi2SerializedFMUstateSize: size argument is NULL");
+        return fmi2Error;
+    }
+    *size = fmu_serialized_size();
+    return fmi2OK;
+}
+
+fmi2Status fmi2SerializeFMUstate(fmi2Component c, fmi2FMUstate FMUstate, fmi2Byte serializedState[], size_t size) {
+    BEGIN("fmi2SerializeFMUstate", MODE_ANY);
+    return status2(fmu_serialize(inst, "fmi2SerializeFMUstate", FMUstate, serializedState, size));
+}
+
+fmi2Status fmi2DeSerializeFMUstate(fmi2Component c, const fmi2Byte serializedState[], size_t size,
+                                   fmi2FMUstate *FMUstate) {
+    BEGIN("fmi2DeSerializeFMUstate", MODE_ANY);
+    return status2(fmu_deserialize(inst, "fmi2DeSerializeFMUstate", serializedState, size, FMUstate));
+}
+
+/* ------------------------------------------------------------------ not offered */
+
+static fmi2Status unsupported(fmi2Component c, const char *function, const char *what) {
+    Instance *inst = (Instance *)c;
+    if (inst) fmu_error(inst, "%s: %s is not supported by %s", function, what, MODEL_NAME);
+    return fmi2Error;
+}
+
+fmi2Status fmi2GetDirectionalDerivative(fmi2Component c, const fmi2ValueReference vUnknown_ref[], size_t nUnknown,
+                                        const fmi2ValueReference vKnown_ref[], size_t nKnown,
+                                        const fmi2Real dvKnown[], fmi2Real dvUnknown[]) {
+    (void)vUnknown_ref; (void)nUnknown; (void)vKnown_ref; (void)nKnown; (void)dvKnown; (void)dvUnknown;
+    return unsupported(c, "fmi2GetDirectionalDerivative", "providing directional derivatives");
+}
+
+#define ME_ONLY(function) return unsupported(c, function, "model exchange")
+
+fmi2Status fmi2EnterEventMode(fmi2Component c) { ME_ONLY("fmi2EnterEventMode"); }
+
+fmi2Status fmi2NewDiscreteStates(fmi2Component c, fmi2EventInfo *fmi2eventInfo) {
+    (void)fmi2eventInfo;
+    ME_ONLY("fmi2NewDiscreteStates");
+}
+
+fmi2Status fmi2EnterContinuousTimeMode(fmi2Component c) { ME_ONLY("fmi2EnterContinuousTimeMode"); }
+
+fmi2Status fmi2CompletedIntegratorStep(fmi2Component c, fmi2Boolean noSetFMUStatePriorToCurrentPoint,
+                                       fmi2Boolean *enterEventMode, fmi2Boolean *terminateSimulation) {
+    (void)noSetFMUStatePriorToCurrentPoint; (void)enterEventMode; (void)terminateSimulation;
+    ME_ONLY("fmi2CompletedIntegratorStep");
+}
+
+fmi2Status fmi2SetTime(fmi2Component c, fmi2Real time) {
+    (void)time;
+    ME_ONLY("fmi2SetTime");
+}
+
+fmi2Status fmi2SetContinuousStates(fmi2Component c, const fmi2Real x[], size_t nx) {
+    (void)x; (void)nx;
+    ME_ONLY("fmi2SetContinuousStates");
+}
+
+fmi2Status fmi2GetDerivatives(fmi2Component c, fmi2Real derivatives[], size_t nx) {
+    (void)derivatives; (void)nx;
+    ME_ONLY("fmi2GetDerivatives");
+}
+
+fmi2Status fmi2GetEventIndicators(fmi2Component c, fmi2Real eventIndicators[], size_t ni) {
+    (void)eventIndicators; (void)ni;
+    ME_ONLY("fmi2GetEventIndicators");
+}
+
+fmi2Status fmi2GetContinuousStates(fmi2Component c, fmi2Real x[], size_t nx) {
+    (void)x; (void)nx;
+    ME_ONLY("fmi2GetContinuousStates");
+}
+
+fmi2Status fmi2GetNominalsOfContinuousStates(fmi2Component c, fmi2Real x_nominal[], size_t nx) {
+    (void)x_nominal; (void)nx;
+    ME_ONLY("fmi2GetNominalsOfContinuousStates");
+}
+
+fmi2Status fmi2SetRealInputDerivatives(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
+                                       const fmi2Integer order[], const fmi2Real value[]) {
+    (void)vr; (void)nvr; (void)order; (void)value;
+    return unsupported(c, "fmi2SetRealInputDerivatives", "input interpolation (canInterpolateInputs=false)");
+}
+
+fmi2Status fmi2GetRealOutputDerivatives(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
+                                        const fmi2Integer order[], fmi2Real value[]) {
+    (void)vr; (void)nvr; (void)order; (void)value;
+    return unsupported(c, "fmi2GetRealOutputDerivatives", "output derivatives (maxOutputDerivativeOrder=0)");
+}
+
+/* ------------------------------------------------------------------ co-simulation */
+
+fmi2Status fmi2DoStep(fmi2Component c, fmi2Real currentCommunicationPoint, fmi2Real communicationStepSize,
+                      fmi2Boolean noSetFMUStatePriorToCurrentPoint) {
+    (void)noSetFMUStatePriorToCurrentPoint;
+    BEGIN("fmi2DoStep", MODE_STEP);
+    return status2(fmu_do_step(inst, "fmi2DoStep", currentCommunicationPoint, communicationStepSize));
+}
+
+fmi2Status fmi2CancelStep(fmi2Component c) {
+    return unsupported(c, "fmi2CancelStep", "cancelling a step (doStep never returns fmi2Pending)");
+}
+
+fmi2Status fmi2GetStatus(fmi2Component c, const fmi2StatusKind s, fmi2Status *value) {
+    BEGIN("fmi2GetStatus", GET_MODES);
+    if (s == fmi2DoStepStatus && value) {
+        *value = fmi2OK; /* doStep is synchronous */
+        return fmi2OK;
+    }
+    return fmi2Discard;
+}
+
+fmi2Status fmi2GetRealStatus(fmi2Component c, const fmi2StatusKind s, fmi2Real *value) {
+    BEGIN("fmi2GetRealStatus", GET_MODES);
+    if (s == fmi2LastSuccessfulTime && value) {
+        *value = inst->d.time;
+        return fmi2OK;
+    }
+    return fmi2Discard;
+}
+
+fmi2Status fmi2GetIntegerStatus(fmi2Component c, const fmi2StatusKind s, fmi2Integer *value) {
+    BEGIN("fmi2GetIntegerStatus", GET_MODES);
+    (void)s; (void)value;
+    return fmi2Discard;
+}
+
+fmi2Status fmi2GetBooleanStatus(fmi2Component c, const fmi2StatusKind s, fmi2Boolean *value) {
+    BEGIN("fmi2GetBooleanStatus", GET_MODES);
+    if (s == fmi2Terminated && value) {
+        *value = fmi2False;
+        return fmi2OK;
+    }
+    return fmi2Discard;
+}
+
+fmi2Status fmi2GetStringStatus(fmi2Component c, const fmi2StatusKind s, fmi2String *value) {
+    BEGIN("fmi2GetStringStatus", GET_MODES);
+    (void)s; (void)value;
+    return fmi2Discard;
+}

@@ -1,0 +1,489 @@
+/* FMI 3.0 co-simulation API on top of the shared core (fmu_core.c).
+ * Every function of fmi3Functions.h is exported; what this FMU does not offer (model exchange,
+ * scheduled execution, event mode, clocks, variable types it has none of, derivatives) returns
+ * fmi3Error with a logged reason. */
+#include <stdint.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include "fmi3Functions.h"
+#include "fmu_core.h"
+
+#define GET_MODES (MODE_INIT | MODE_STEP | MODE_TERMINATED | MODE_ERROR)
+#define SET_MODES (MODE_INSTANTIATED | MODE_INIT | MODE_STEP)
+
+#define BEGIN(function, allowed)                                   \
+    Instance *inst = (Instance *)instance;                         \
+    if (!inst) return fmi3Error;                                   \
+    if (!fmu_allowed(inst, function, allowed)) return fmi3Error
+
+static fmi3Status status3(FmuStatus s) { return (fmi3Status)s; }
+
+static void emit3(const Instance *inst, FmuStatus status, const char *category, const char *message) {
+    fmi3LogMessageCallback logger = (fmi3LogMessageCallback)inst->host_logger;
+    logger((fmi3InstanceEnvironment)inst->host_environment, (fmi3Status)status, category, message);
+}
+
+/* resourcePath is a native path that ends with a separator; store it without. */
+static char *strip_separator(const char *path) {
+    if (!path) return NULL;
+    size_t n = strlen(path);
+    char *p = malloc(n + 1);
+    if (!p) return NULL;
+    memcpy(p, path, n + 1);
+    while (n > 1 && (p[n - 1] == '/' || p[n - 1] == '\\')) p[--n] = '\0';
+    return p;
+}
+
+/* ------------------------------------------------------------------ common functions */
+
+const char *fmi3GetVersion(void) { return fmi3Version; }
+
+static const char *const LOG_CATEGORIES[] = {"logEvents", "logStatusWarning", "logStatusError"};
+
+fmi3Status fmi3SetDebugLogging(fmi3Instance instance, fmi3Boolean loggingOn, size_t nCategories,
+                               const fmi3String categories[]) {
+    BEGIN("fmi3SetDebugLogging", MODE_ANY);
+    for (size_t i = 0; i < nCategories; i++) {
+        bool known = false;
+        for (size_t k = 0; k < sizeof(LOG_CATEGORIES) / sizeof(LOG_CATEGORIES[0]); k++) {
+            if (categories && categories[i] && strcmp(categories[i], LOG_CATEGORIES[k]) == 0) known = true;
+        }
+        if (!known) {
+            fmu_error(inst, "fmi3SetDebugLogging: unknown log category '%s'",
+                      categories && categories[i] ? categories[i] : "(null)");
+            return fmi3Error;
+        }
+    }
+    inst->logging_on = loggingOn;
+    return fmi3OK;
+}
+
+fmi3Instance fmi3InstantiateModelExchange(fmi3String instanceName, fmi3String instantiationToken,
+                                          fmi3String resourcePath, fmi3Boolean visible, fmi3Boolean loggingOn,
+                                          fmi3InstanceEnvironment instanceEnvironment,
+                                          fmi3LogMessageCallback logMessage) {
+    (void)instanceName; (void)instantiationToken; (void)resourcePath; (void)visible; (void)loggingOn;
+    if (logMessage) {
+        logMessage(instanceEnvironment, fmi3Error, "logStatusError",
+                   "fmi3InstantiateModelExchange: " MODEL_NAME " supports co-simulation only");
+    }
+    return NULL;
+}
+
+fmi3Instance fmi3InstantiateCoSimulation(fmi3String instanceName, fmi3String instantiationToken,
+                                         fmi3String resourcePath, fmi3Boolean visible, fmi3Boolean loggingOn,
+                                         fmi3Boolean eventModeUsed, fmi3Boolean earlyReturnAllowed,
+                                         const fmi3ValueReference requiredIntermediateVariables[],
+                                         size_t nRequiredIntermediateVariables,
+                                         fmi3InstanceEnvironment instanceEnvironment,
+                                         fmi3LogMessageCallback logMessage,
+                                         fmi3IntermediateUpdateCallback intermediateUpdate) {
+    (void)visible; (void)earlyReturnAllowed; (void)requiredIntermediateVariables;
+    (void)nRequiredIntermediateVariables; (void)intermediateUpdate;
+    const char *problem = NULL;
+    if (!instantiationToken || strcmp(instantiationToken, MODEL_TOKEN) != 0) {
+        problem = "fmi3InstantiateCoSimulation: the instantiationToken does not match this build of " MODEL_NAME;
+    } else if (eventModeUsed) {
+        problem = "fmi3InstantiateCoSimulation: " MODEL_NAME " has no event mode (hasEventMode=false)";
+    }
+    if (problem) {
+        if (logMessage) logMessage(instanceEnvironment, fmi3Error, "logStatusError", problem);
+        return NULL;
+    }
+    char *resources = strip_separator(resourcePath);
+    Instance *inst = fmu_create(instanceName ? instanceName : "", resources, loggingOn, emit3,
+                                (void (*)(void))logMessage, instanceEnvironment);
+    free(resources);
+    if (!inst && logMessage) {
+        logMessage(instanceEnvironment, fmi3Error, "logStatusError", "fmi3InstantiateCoSimulation: out of memory");
+    }
+    return inst;
+}
+
+fmi3Instance fmi3InstantiateScheduledExecution(fmi3String instanceName, fmi3String instantiationToken,
+                                               fmi3String resourcePath, fmi3Boolean visible, fmi3Boolean loggingOn,
+                                               fmi3InstanceEnvironment instanceEnvironment,
+                                               fmi3LogMessageCallback logMessage, fmi3ClockUpdateCallback clockUpdate,
+                                               fmi3LockPreemptionCallback lockPreemption,
+                                               fmi3UnlockPreemptionCallback unlockPreemption) {
+    (void)instanceName; (void)instantiationToken; (void)resourcePath; (void)visible; (void)loggingOn;
+    (void)clockUpdate; (void)lockPreemption; (void)unlockPreemption;
+    if (logMessage) {
+        logMessage(instanceEnvironment, fmi3Error, "logStatusError",
+                   "fmi3InstantiateScheduledExecution: " MODEL_NAME " supports co-simulation only");
+    }
+    return NULL;
+}
+
+void fmi3FreeInstance(fmi3Instance instance) { fmu_destroy((Instance *)instance); }
+
+fmi3Status fmi3EnterInitializationMode(fmi3Instance instance, fmi3Boolean toleranceDefined, fmi3Float64 tolerance,
+                                       fmi3Float64 startTime, fmi3Boolean stopTimeDefined, fmi3Float64 stopTime) {
+    (void)toleranceDefined; (void)tolerance; (void)stopTimeDefined; (void)stopTime;
+    BEGIN("fmi3EnterInitializationMode", MODE_INSTANTIATED);
+    if (fmu_setup_experiment(inst, startTime) != FMU_OK) return fmi3Error;
+    return status3(fmu_enter_initialization(inst));
+}
+
+fmi3Status fmi3ExitInitializationMode(fmi3Instance instance) {
+    BEGIN("fmi3ExitInitializationMode", MODE_INIT);
+    return status3(fmu_exit_initialization(inst));
+}
+
+fmi3Status fmi3Terminate(fmi3Instance instance) {
+    BEGIN("fmi3Terminate", MODE_STEP);
+    return status3(fmu_terminate(inst));
+}
+
+fmi3Status fmi3Reset(fmi3Instance instance) {
+    BEGIN("fmi3Reset", MODE_ANY);
+    return status3(fmu_reset(inst));
+}
+
+/* ------------------------------------------------------------------ values */
+
+static void export_float64(void *values, size_t k, const void *stored) {
+    ((fmi3Float64 *)values)[k] = *(const double *)stored;
+}
+static void export_int32(void *values, size_t k, const void *stored) { ((fmi3Int32 *)values)[k] = *(const int32_t *)stored; }
+static void export_boolean(void *values, size_t k, const void *stored) { ((fmi3Boolean *)values)[k] = *(const bool *)stored; }
+static void export_string(void *values, size_t k, const void *stored) { ((fmi3String *)values)[k] = stored; }
+static void import_float64(const void *values, size_t k, FmuValue *v) { v->f = ((const fmi3Float64 *)values)[k]; }
+static void import_int32(const void *values, size_t k, FmuValue *v) { v->i = ((const fmi3Int32 *)values)[k]; }
+static void import_boolean(const void *values, size_t k, FmuValue *v) { v->b = ((const fmi3Boolean *)values)[k]; }
+static void import_string(const void *values, size_t k, FmuValue *v) { v->s = ((const fmi3String *)values)[k]; }
+
+#define GETTER(name, fmi_type, var_type, convert)                                                              \
+    fmi3Status name(fmi3Instance instance, const fmi3ValueReference valueReferences[], size_t nValueReferences, \
+                    fmi_type values[], size_t nValues) {                                                       \
+        BEGIN(#name, GET_MODES);                                                                               \
+        return status3(fmu_get_values(inst, #name, var_type, true, valueReferences, nValueReferences, values,   \
+                                      nValues, convert));                                                      \
+    }
+#define SETTER(name, fmi_type, var_type, convert)                                                              \
+    fmi3Status name(fmi3Instance instance, const fmi3ValueReference valueReferences[], size_t nValueReferences, \
+                    const fmi_type values[], size_t nValues) {                                                 \
+        BEGIN(#name, SET_MODES);                                                                               \
+        return status3(fmu_set_values(inst, #name, var_type, true, valueReferences, nValueReferences, values,   \
+                                      nValues, convert));                                                      \
+    }
+
+GETTER(fmi3GetFloat64, fmi3Float64, VT_FLOAT64, export_float64)
+GETTER(fmi3GetInt32, fmi3Int32, VT_INT32, export_int32)
+GETTER(fmi3GetBoolean, fmi3Boolean, VT_BOOLEAN, export_boolean)
+GETTER(fmi3GetString, fmi3String, VT_STRING, export_string)
+SETTER(fmi3SetFloat64, fmi3Float64, VT_FLOAT64, import_float64)
+SETTER(fmi3SetInt32, fmi3Int32, VT_INT32, import_int32)
+SETTER(fmi3SetBoolean, fmi3Boolean, VT_BOOLEAN, import_boolean)
+SETTER(fmi3SetString, fmi3String, VT_STRING, import_string)
+
+/* Types of which this FMU has no variables: an empty request is fine, anything else is an error. */
+static fmi3Status no_variables_of_type(fmi3Instance instance, const char *function, const char *type_name,
+                                       const fmi3ValueReference valueReferences[], size_t nValueReferences) {
+    Instance *inst = (Instance *)instance;
+    if (!inst) return fmi3Error;
+    if (nValueReferences == 0) return fmi3OK;
+    fmu_error(inst, "%s: valueReference %u: %s has no variables of type %s", function,
+              valueReferences ? (unsigned)valueReferences[0] : 0u, MODEL_NAME, type_name);
+    return fmi3Error;
+}
+
+#define NO_TYPE_GETTER(name, fmi_type, type_name)                                                              \
+    fmi3Status name(fmi3Instance instance, const fmi3ValueReference valueReferences[], size_t nValueReferences, \
+                    fmi_type values[], size_t nValues) {                                                       \
+        (void)values; (void)nValues;                                                                           \
+        return no_variables_of_type(instance, #name, type_name, valueReferences, nValueReferences);           \
+    }
+#define NO_TYPE_SETTER(name, fmi_type, type_name)                                                              \
+    fmi3Status name(fmi3Instance instance, const fmi3ValueReference valueReferences[], size_t nValueReferences, \
+                    const fmi_type values[], size_t nValues) {                                                 \
+        (void)values; (void)nValues;                                                                           \
+        return no_variables_of_type(instance, #name, type_name, valueReferences, nValueReferences);           \
+    }
+
+NO_TYPE_GETTER(fmi3GetFloat32, fmi3Float32, "Float32")
+NO_TYPE_GETTER(fmi3GetInt8, fmi3Int8, "Int8")
+NO_TYPE_GETTER(fmi3GetUInt8, fmi3UInt8, "UInt8")
+NO_TYPE_GETTER(fmi3GetInt16, fmi3Int16, "Int16")
+NO_TYPE_GETTER(fmi3GetUInt16, fmi3UInt16, "UInt16")
+NO_TYPE_GETTER(fmi3GetUInt32, fmi3UInt32, "UInt32")
+NO_TYPE_GETTER(fmi3GetInt64, fmi3Int64, "Int64")
+NO_TYPE_GETTER(fmi3GetUInt64, fmi3UInt64, "UInt64")
+NO_TYPE_SETTER(fmi3SetFloat32, fmi3Float32, "Float32")
+NO_TYPE_SETTER(fmi3SetInt8, fmi3Int8, "Int8")
+NO_TYPE_SETTER(fmi3SetUInt8, fmi3UInt8, "UInt8")
+NO_TYPE_SETTER(fmi3SetInt16, fmi3Int16, "Int16")
+NO_TYPE_SETTER(fmi3SetUInt16, fmi3UInt16, "UInt16")
+NO_TYPE_SETTER(fmi3SetUInt32, fmi3UInt32, "UInt32")
+NO_TYPE_SETTER(fmi3SetInt64, fmi3Int64, "Int64")
+NO_TYPE_SETTER(fmi3SetUInt64, fmi3UInt64, "UInt64")
+
+fmi3Status fmi3GetBinary(fmi3Instance instance, const fmi3ValueReference valueReferences[], size_t nValueReferences,
+                         size_t valueSizes[], fmi3Binary values[], size_t nValues) {
+    (void)valueSizes; (void)values; (void)nValues;
+    return no_variables_of_type(instance, "fmi3GetBinary", "Binary", valueReferences, nValueReferences);
+}
+
+fmi3Status fmi3SetBinary(fmi3Instance instance, const fmi3ValueReference valueReferences[], size_t nValueReferences,
+                         const size_t valueSizes[], const fmi3Binary values[], size_t nValues) {
+    (void)valueSizes; (void)values; (void)nValues;
+    return no_variables_of_type(instance, "fmi3SetBinary", "Binary", valueReferences, nValueReferences);
+}
+
+fmi3Status fmi3GetClock(fmi3Instance instance, const fmi3ValueReference valueReferences[], size_t nValueReferences,
+                        fmi3Clock values[]) {
+    (void)values;
+    return no_variables_of_type(instance, "fmi3GetClock", "Clock", valueReferences, nValueReferences);
+}
+
+fmi3Status fmi3SetClock(fmi3Instance instance, const fmi3ValueReference valueReferences[], size_t nValueReferences,
+                        const fmi3Clock values[]) {
+    (void)values;
+    return no_variables_of_type(instance, "fmi3SetClock", "Clock", valueReferences, nValueReferences);
+}
+
+/* ------------------------------------------------------------------ FMU state */
+
+fmi3Status fmi3GetFMUState(fmi3Instance instance, fmi3FMUState *FMUState) {
+    BEGIN("fmi3GetFMUState", MODE_ANY);
+    return status3(fmu_get_state(inst, "fmi3GetFMUState", FMUState));
+}
+
+fmi3Status fmi3SetFMUState(fmi3Instance instance, fmi3FMUState FMUState) {
+    BEGIN("fmi3SetFMUState", MODE_ANY);
+    return status3(fmu_set_state(inst, "fmi3SetFMUState", FMUState));
+}
+
+fmi3Status fmi3FreeFMUState(fmi3Instance instance, fmi3FMUState *FMUState) {
+    BEGIN("fmi3FreeFMUState", MODE_ANY);
+    return status3(fmu_free_state(inst, "fmi3FreeFMUState", FMUState));
+}
+
+fmi3Status fmi3SerializedFMUStateSize(fmi3Instance instance, fmi3FMUState FMUState, size_t *size) {
+    BEGIN("fmi3SerializedFMUStateSize", MODE_ANY);
+    (void)FMUState;
+    if (!size) {
+        fmu_error(inst, "fmi3SerializedFMUStateSize: size argument is NULL");
+        return fmi3Error;
+    }
+    *size = fmu_serialized_size();
+    return fmi3OK;
+}
+
+fmi3Status fmi3SerializeFMUState(fmi3Instance instance, fmi3FMUState FMUState, fmi3Byte serializedState[],
+                                 size_t size) {
+    BEGIN("fmi3SerializeFMUState", MODE_ANY);
+    return status3(fmu_serialize(inst, "fmi3SerializeFMUState", FMUState, (char *)serializedState, size));
+}
+
+fmi3Status fmi3DeserializeFMUState(fmi3Instance instance, const fmi3Byte serializedState[], size_t size,
+                                   fmi3FMUState *FMUState) {
+    BEGIN("fmi3DeserializeFMUState", MODE_ANY);
+    return status3(
+        fmu_deserialize(inst, "fmi3DeserializeFMUState", (const char *)serializedState, size, FMUState));
+}
+
+/* ------------------------------------------------------------------ not offered */
+
+static fmi3Status unsupported(fmi3Instance instance, const char *function, const char *what) {
+    Instance *inst = (Instance *)instance;
+    if (inst) fmu_error(inst, "%s: %s is not supported by %s", function, what, MODEL_NAME);
+    return fmi3Error;
+}
+
+fmi3Status fmi3EnterEventMode(fmi3Instance instance) {
+    return unsupported(instance, "fmi3EnterEventMode", "event mode");
+}
+
+fmi3Status fmi3GetNumberOfVariableDependencies(fmi3Instance instance, fmi3ValueReference valueReference,
+                                               size_t *nDependencies) {
+    (void)valueReference; (void)nDependencies;
+    return unsupported(instance, "fmi3GetNumberOfVariableDependencies",
+                       "run-time dependency information (see ModelStructure)");
+}
+
+fmi3Status fmi3GetVariableDependencies(fmi3Instance instance, fmi3ValueReference dependent,
+                                       size_t elementIndicesOfDependent[], fmi3ValueReference independents[],
+                                       size_t elementIndicesOfIndependents[], fmi3DependencyKind dependencyKinds[],
+                                       size_t nDependencies) {
+    (void)dependent; (void)elementIndicesOfDependent; (void)independents; (void)elementIndicesOfIndependents;
+    (void)dependencyKinds; (void)nDependencies;
+    return unsupported(instance, "fmi3GetVariableDependencies", "run-time dependency information (see ModelStructure)");
+}
+
+fmi3Status fmi3GetDirectionalDerivative(fmi3Instance instance, const fmi3ValueReference unknowns[], size_t nUnknowns,
+                                        const fmi3ValueReference knowns[], size_t nKnowns, const fmi3Float64 seed[],
+                                        size_t nSeed, fmi3Float64 sensitivity[], size_t nSensitivity) {
+    (void)unknowns; (void)nUnknowns; (void)knowns; (void)nKnowns; (void)seed; (void)nSeed; (void)sensitivity;
+    (void)nSensitivity;
+    return unsupported(instance, "fmi3GetDirectionalDerivative", "providing directional derivatives");
+}
+
+fmi3Status fmi3GetAdjointDerivative(fmi3Instance instance, const fmi3ValueReference unknowns[], size_t nUnknowns,
+                                    const fmi3ValueReference knowns[], size_t nKnowns, const fmi3Float64 seed[],
+                                    size_t nSeed, fmi3Float64 sensitivity[], size_t nSensitivity) {
+    (void)unknowns; (void)nUnknowns; (void)knowns; (void)nKnowns; (void)seed; (void)nSeed; (void)sensitivity;
+    (void)nSensitivity;
+    return unsupported(instance, "fmi3GetAdjointDerivative", "providing adjoint derivatives");
+}
+
+fmi3Status fmi3EnterConfigurationMode(fmi3Instance instance) {
+    return unsupported(instance, "fmi3EnterConfigurationMode", "configuration mode (no structural parameters)");
+}
+
+fmi3Status fmi3ExitConfigurationMode(fmi3Instance instance) {
+    return unsupported(instance, "fmi3ExitConfigurationMode", "configuration mode (no structural parameters)");
+}
+
+#define NO_CLOCKS(function) return unsupported(instance, function, "clocks")
+
+fmi3Status fmi3GetIntervalDecimal(fmi3Instance instance, const fmi3ValueReference valueReferences[],
+                                  size_t nValueReferences, fmi3Float64 intervals[],
+                                  fmi3IntervalQualifier qualifiers[]) {
+    (void)valueReferences; (void)nValueReferences; (void)intervals; (void)qualifiers;
+    NO_CLOCKS("fmi3GetIntervalDecimal");
+}
+
+fmi3Status fmi3GetIntervalFraction(fmi3Instance instance, const fmi3ValueReference valueReferences[],
+                                   size_t nValueReferences, fmi3UInt64 counters[], fmi3UInt64 resolutions[],
+                                   fmi3IntervalQualifier qualifiers[]) {
+    (void)valueReferences; (void)nValueReferences; (void)counters; (void)resolutions; (void)qualifiers;
+    NO_CLOCKS("fmi3GetIntervalFraction");
+}
+
+fmi3Status fmi3GetShiftDecimal(fmi3Instance instance, const fmi3ValueReference valueReferences[],
+                               size_t nValueReferences, fmi3Float64 shifts[]) {
+    (void)valueReferences; (void)nValueReferences; (void)shifts;
+    NO_CLOCKS("fmi3GetShiftDecimal");
+}
+
+fmi3Status fmi3GetShiftFraction(fmi3Instance instance, const fmi3ValueReference valueReferences[],
+                                size_t nValueReferences, fmi3UInt64 counters[], fmi3UInt64 resolutions[]) {
+    (void)valueReferences; (void)nValueReferences; (void)counters; (void)resolutions;
+    NO_CLOCKS("fmi3GetShiftFraction");
+}
+
+fmi3Status fmi3SetIntervalDecimal(fmi3Instance instance, const fmi3ValueReference valueReferences[],
+                                  size_t nValueReferences, const fmi3Float64 intervals[]) {
+    (void)valueReferences; (void)nValueReferences; (void)intervals;
+    NO_CLOCKS("fmi3SetIntervalDecimal");
+}
+
+fmi3Status fmi3SetIntervalFraction(fmi3Instance instance, const fmi3ValueReference valueReferences[],
+                                   size_t nValueReferences, const fmi3UInt64 counters[],
+                                   const fmi3UInt64 resolutions[]) {
+    (void)valueReferences; (void)nValueReferences; (void)counters; (void)resolutions;
+    NO_CLOCKS("fmi3SetIntervalFraction");
+}
+
+fmi3Status fmi3SetShiftDecimal(fmi3Instance instance, const fmi3ValueReference valueReferences[],
+                               size_t nValueReferences, const fmi3Float64 shifts[]) {
+    (void)valueReferences; (void)nValueReferences; (void)shifts;
+    NO_CLOCKS("fmi3SetShiftDecimal");
+}
+
+fmi3Status fmi3SetShiftFraction(fmi3Instance instance, const fmi3ValueReference valueReferences[],
+                                size_t nValueReferences, const fmi3UInt64 counters[],
+                                const fmi3UInt64 resolutions[]) {
+    (void)valueReferences; (void)nValueReferences; (void)counters; (void)resolutions;
+    NO_CLOCKS("fmi3SetShiftFraction");
+}
+
+fmi3Status fmi3EvaluateDiscreteStates(fmi3Instance instance) {
+    return unsupported(instance, "fmi3EvaluateDiscreteStates", "event mode");
+}
+
+fmi3Status fmi3UpdateDiscreteStates(fmi3Instance instance, fmi3Boolean *discreteStatesNeedUpdate,
+                                    fmi3Boolean *terminateSimulation, fmi3Boolean *nominalsOfContinuousStatesChanged,
+                                    fmi3Boolean *valuesOfContinuousStatesChanged, fmi3Boolean *nextEventTimeDefined,
+                                    fmi3Float64 *nextEventTime) {
+    (void)discreteStatesNeedUpdate; (void)terminateSimulation; (void)nominalsOfContinuousStatesChanged;
+    (void)valuesOfContinuousStatesChanged; (void)nextEventTimeDefined; (void)nextEventTime;
+    return unsupported(instance, "fmi3UpdateDiscreteStates", "event mode");
+}
+
+#define ME_ONLY(function) return unsupported(instance, function, "model exchange")
+
+fmi3Status fmi3EnterContinuousTimeMode(fmi3Instance instance) { ME_ONLY("fmi3EnterContinuousTimeMode"); }
+
+fmi3Status fmi3CompletedIntegratorStep(fmi3Instance instance, fmi3Boolean noSetFMUStatePriorToCurrentPoint,
+                                       fmi3Boolean *enterEventMode, fmi3Boolean *terminateSimulation) {
+    (void)noSetFMUStatePriorToCurrentPoint; (void)enterEventMode; (void)terminateSimulation;
+    ME_ONLY("fmi3CompletedIntegratorStep");
+}
+
+fmi3Status fmi3SetTime(fmi3Instance instance, fmi3Float64 time) {
+    (void)time;
+    ME_ONLY("fmi3SetTime");
+}
+
+fmi3Status fmi3SetContinuousStates(fmi3Instance instance, const fmi3Float64 continuousStates[],
+                                   size_t nContinuousStates) {
+    (void)continuousStates; (void)nContinuousStates;
+    ME_ONLY("fmi3SetContinuousStates");
+}
+
+fmi3Status fmi3GetContinuousStateDerivatives(fmi3Instance instance, fmi3Float64 derivatives[],
+                                             size_t nContinuousStates) {
+    (void)derivatives; (void)nContinuousStates;
+    ME_ONLY("fmi3GetContinuousStateDerivatives");
+}
+
+fmi3Status fmi3GetEventIndicators(fmi3Instance instance, fmi3Float64 eventIndicators[], size_t nEventIndicators) {
+    (void)eventIndicators; (void)nEventIndicators;
+    ME_ONLY("fmi3GetEventIndicators");
+}
+
+fmi3Status fmi3GetContinuousStates(fmi3Instance instance, fmi3Float64 continuousStates[], size_t nContinuousStates) {
+    (void)continuousStates; (void)nContinuousStates;
+    ME_ONLY("fmi3GetContinuousStates");
+}
+
+fmi3Status fmi3GetNominalsOfContinuousStates(fmi3Instance instance, fmi3Float64 nominals[], size_t nContinuousStates) {
+    (void)nominals; (void)nContinuousStates;
+    ME_ONLY("fmi3GetNominalsOfContinuousStates");
+}
+
+fmi3Status fmi3GetNumberOfEventIndicators(fmi3Instance instance, size_t *nEventIndicators) {
+    (void)nEventIndicators;
+    ME_ONLY("fmi3GetNumberOfEventIndicators");
+}
+
+fmi3Status fmi3GetNumberOfContinuousStates(fmi3Instance instance, size_t *nContinuousStates) {
+    (void)nContinuousStates;
+    ME_ONLY("fmi3GetNumberOfContinuousStates");
+}
+
+/* ------------------------------------------------------------------ co-simulation */
+
+fmi3Status fmi3EnterStepMode(fmi3Instance instance) {
+    return unsupported(instance, "fmi3EnterStepMode", "event mode (step mode starts at fmi3ExitInitializationMode)");
+}
+
+fmi3Status fmi3GetOutputDerivatives(fmi3Instance instance, const fmi3ValueReference valueReferences[],
+                                    size_t nValueReferences, const fmi3Int32 orders[], fmi3Float64 values[],
+                                    size_t nValues) {
+    (void)valueReferences; (void)nValueReferences; (void)orders; (void)values; (void)nValues;
+    return unsupported(instance, "fmi3GetOutputDerivatives", "output derivatives (maxOutputDerivativeOrder=0)");
+}
+
+fmi3Status fmi3DoStep(fmi3Instance instance, fmi3Float64 currentCommunicationPoint,
+                      fmi3Float64 communicationStepSize, fmi3Boolean noSetFMUStatePriorToCurrentPoint,
+                      fmi3Boolean *eventHandlingNeeded, fmi3Boolean *terminateSimulation, fmi3Boolean *earlyReturn,
+                      fmi3Float64 *lastSuccessfulTime) {
+    (void)noSetFMUStatePriorToCurrentPoint;
+    BEGIN("fmi3DoStep", MODE_STEP);
+    const FmuStatus status = fmu_do_step(inst, "fmi3DoStep", currentCommunicationPoint, communicationStepSize);
+    if (eventHandlingNeeded) *eventHandlingNeeded = fmi3False;
+    if (terminateSimulation) *terminateSimulation = fmi3False;
+    if (earlyReturn) *earlyReturn = fmi3False;
+    if (lastSuccessfulTime) *lastSuccessfulTime = inst->d.time;
+    return status3(status);
+}
+
+fmi3Status fmi3ActivateModelPartition(fmi3Instance instance, fmi3ValueReference clockReference,
+                                      fmi3Float64 activationTime) {
+    (void)clockReference; (void)activationTime;
+    return unsupported(instance, "fmi3ActivateModelPartition", "scheduled execution");
+}

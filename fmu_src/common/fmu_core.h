@@ -1,0 +1,154 @@
+/* Version-independent core of the shared FMI 2.0 / 3.0 co-simulation layer.
+ *
+ * fmi2_api.c and fmi3_api.c translate the FMI calls of their version into these functions;
+ * the core owns the instance, the call-sequence state machine, logging, variable access with
+ * validation, fixed-step sub-stepping inside doStep, sampled updates, FMU state and reset.
+ * A model supplies its variables (generated model_variables.h), its state (model.h) and the
+ * hooks below (model.c). */
+#ifndef FMU_CORE_H
+#define FMU_CORE_H
+
+#include <stdbool.h>
+#include <stddef.h>
+#include <stdint.h>
+
+#include "fmu_variables.h"
+#include "model_variables.h"
+#include "model.h"
+
+#define FMU_PI 3.14159265358979323846 /* M_PI is not C99 */
+
+#if MODEL_N_STATES > 0
+#define FMU_STATE_ALLOC MODEL_N_STATES
+#else
+#define FMU_STATE_ALLOC 1
+#endif
+
+typedef enum { FMU_OK = 0, FMU_WARNING = 1, FMU_DISCARD = 2, FMU_ERROR = 3, FMU_FATAL = 4 } FmuStatus;
+
+/* Modes of the call-sequence state machine, as bits so that a function lists where it is allowed. */
+typedef enum {
+    MODE_INSTANTIATED = 1u << 0,
+    MODE_INIT = 1u << 1,
+    MODE_STEP = 1u << 2,
+    MODE_TERMINATED = 1u << 3,
+    MODE_ERROR = 1u << 4
+} FmuMode;
+
+#define MODE_ANY (MODE_INSTANTIATED | MODE_INIT | MODE_STEP | MODE_TERMINATED | MODE_ERROR)
+
+struct Instance;
+
+/* Passes an already formatted message to the host's logger (version-specific adapter). */
+typedef void (*FmuEmitFunction)(const struct Instance *inst, FmuStatus status, const char *category,
+                                const char *message);
+
+/* Everything that makes up the FMU state: copied by get/set FMU state and serialized byte by byte,
+ * so it holds no pointers. */
+typedef struct {
+    double time;             /* current communication point [s] */
+    double start_time;       /* [s] */
+    double input_time;       /* time at which an input was last set [s] */
+    int64_t next_sample;     /* index of the next sample instant start_time + k * Ts */
+    bool initialized;        /* the initial state has been computed from the current values */
+    bool outputs_valid;      /* outputs are up to date with state and inputs */
+    ModelVariables v;        /* all FMI-visible variables */
+    double x[FMU_STATE_ALLOC]; /* continuous states */
+    ModelState s;            /* model-specific internal state */
+} FmuSnapshot;
+
+typedef struct Instance {
+    char *instance_name;
+    char *resource_dir;       /* resources folder without trailing separator, or NULL */
+    FmuEmitFunction emit;
+    void (*host_logger)(void); /* the host's logger callback, cast back by the adapter */
+    void *host_environment;   /* the host's environment pointer */
+    bool logging_on;
+    FmuMode mode;
+    FmuSnapshot d;
+    void *cache;              /* model-owned data derived from parameters (not FMU state) */
+} Instance;
+
+/* Hooks a model implements; NULL where not used. */
+typedef struct {
+    /* Check the parameter set as a whole and compute the initial state; FMU_OK or FMU_ERROR
+     * (after logging which value is wrong). Called in initialization mode, possibly repeatedly. */
+    FmuStatus (*initialize)(Instance *inst);
+    /* Largest internal integration step [s]; the core sub-steps doStep with RK4. */
+    double (*max_step)(const Instance *inst);
+    void (*derivatives)(const Instance *inst, double t, const double x[], double dxdt[]);
+    /* Applied after each sub-step: ideal constraints such as relief or check valves. */
+    void (*project)(const Instance *inst, double x[]);
+    /* Sample period [s] of a discrete model, and its update at a sample instant. */
+    double (*sample_period)(const Instance *inst);
+    void (*sample)(Instance *inst);
+    /* Compute the outputs at d.time from the state and the current inputs. */
+    void (*outputs)(Instance *inst);
+    /* Free inst->cache, and rebuild it after an FMU state was restored. */
+    void (*release)(Instance *inst);
+    FmuStatus (*restore_cache)(Instance *inst);
+} ModelHooks;
+
+extern const ModelHooks model_hooks;
+
+/* --- life cycle --- */
+Instance *fmu_create(const char *instance_name, const char *resource_dir, bool logging_on,
+                     FmuEmitFunction emit, void (*host_logger)(void), void *host_environment);
+void fmu_destroy(Instance *inst);
+FmuStatus fmu_setup_experiment(Instance *inst, double start_time);
+FmuStatus fmu_enter_initialization(Instance *inst);
+FmuStatus fmu_exit_initialization(Instance *inst);
+FmuStatus fmu_terminate(Instance *inst);
+FmuStatus fmu_reset(Instance *inst);
+FmuStatus fmu_do_step(Instance *inst, const char *function, double current_time, double step_size);
+/* True when the current time is a sample instant whose update has not run yet. */
+bool fmu_sample_due(const Instance *inst);
+
+/* --- logging --- */
+void fmu_log(const Instance *inst, FmuStatus status, const char *category, const char *format, ...)
+#if defined(__GNUC__)
+    __attribute__((format(printf, 4, 5)))
+#endif
+    ;
+#define fmu_error(inst, ...) fmu_log((inst), FMU_ERROR, "logStatusError", __VA_ARGS__)
+
+/* Returns true when the current mode is in `allowed`; otherwise logs and returns false. */
+bool fmu_allowed(const Instance *inst, const char *function, unsigned allowed);
+
+/* --- variable access ---
+ * Values cross the API in the host's representation; the adapter supplies a converter
+ * between that and the stored one (double, int32_t, bool, char buffer). With whole_arrays
+ * (FMI 3) a value reference addresses all elements of an array variable; without (FMI 2) each
+ * element has its own value reference. n_values is the length of the value array (FMI 3
+ * checks it against the elements addressed; pass SIZE_MAX to skip). */
+typedef union {
+    double f;
+    int32_t i;
+    bool b;
+    const char *s; /* the host's string, copied when stored */
+} FmuValue;
+typedef void (*FmuExport)(void *values, size_t k, const void *stored);
+typedef void (*FmuImport)(const void *values, size_t k, FmuValue *value);
+
+FmuStatus fmu_get_values(Instance *inst, const char *function, VarType type, bool whole_arrays,
+                         const unsigned vr[], size_t nvr, void *values, size_t n_values, FmuExport convert);
+/* All values are validated (finite, > 0, min/max, string length) before any is stored. */
+FmuStatus fmu_set_values(Instance *inst, const char *function, VarType type, bool whole_arrays,
+                         const unsigned vr[], size_t nvr, const void *values, size_t n_values, FmuImport convert);
+
+/* --- FMU state --- */
+FmuStatus fmu_get_state(Instance *inst, const char *function, void **state);
+FmuStatus fmu_set_state(Instance *inst, const char *function, const void *state);
+FmuStatus fmu_free_state(Instance *inst, const char *function, void **state);
+size_t fmu_serialized_size(void);
+FmuStatus fmu_serialize(Instance *inst, const char *function, const void *state, char *buffer, size_t size);
+FmuStatus fmu_deserialize(Instance *inst, const char *function, const char *buffer, size_t size, void **state);
+
+/* --- helpers for models --- */
+/* Full path of a file in the FMU's resources folder; NULL (and logged) when unavailable.
+ * The caller frees the result. */
+char *fmu_resource_path(const Instance *inst, const char *file_name);
+/* Name of array element `element` of `info` as in FMI 2 structured naming, e.g. "A[2,3]". */
+void fmu_element_name(const VariableInfo *info, size_t element, char *buffer, size_t size);
+
+#endif

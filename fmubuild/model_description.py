@@ -1,0 +1,242 @@
+"""modelDescription.xml (FMI 2.0 and 3.0), buildDescription.xml and the HTML documentation,
+all generated from one variable table."""
+
+from __future__ import annotations
+
+import html
+import xml.etree.ElementTree as ET
+from datetime import datetime, timezone
+
+from fmubuild.units import UNITS
+from fmubuild.variables import ModelTable, Variable
+
+GENERATION_TOOL = "sprayboom build_fmu.py"
+LOG_CATEGORIES = {
+    "logEvents": "Informational messages (with debug logging on)",
+    "logStatusWarning": "Warnings",
+    "logStatusError": "Errors: the message names the function, the variable and the rule",
+}
+_FMI2_TYPES = {"Float64": "Real", "Int32": "Integer", "Boolean": "Boolean", "String": "String"}
+
+
+def _number(x: float) -> str:
+    return repr(float(x))
+
+
+def _start_text(v: Variable, value) -> str:
+    if v.type == "Boolean":
+        return "true" if value else "false"
+    if v.type == "Int32":
+        return str(int(value))
+    if v.type == "Float64":
+        return _number(value)
+    return str(value)
+
+
+def _description(v: Variable) -> str:
+    text = v.description
+    if v.positive:
+        text += " (must be > 0)"
+    if v.source:
+        text += f". Source: {v.source}"
+    return text
+
+
+def _units(parent: ET.Element, table: ModelTable) -> None:
+    used = sorted({v.unit for v in table.variables if v.unit} | {"s"})
+    defs = ET.SubElement(parent, "UnitDefinitions")
+    for name in used:
+        unit = ET.SubElement(defs, "Unit", name=name)
+        ET.SubElement(unit, "BaseUnit", {k: str(e) for k, e in UNITS[name].items()})
+
+
+def _log_categories(parent: ET.Element) -> None:
+    cats = ET.SubElement(parent, "LogCategories")
+    for name, text in LOG_CATEGORIES.items():
+        ET.SubElement(cats, "Category", name=name, description=text)
+
+
+def _default_experiment(parent: ET.Element, table: ModelTable) -> None:
+    ET.SubElement(parent, "DefaultExperiment", startTime="0.0", stopTime=_number(table.default_stop_time),
+                  stepSize=_number(table.default_step))
+
+
+def _root(version: str, table: ModelTable, token: str, package_version: str, generated: datetime) -> ET.Element:
+    attrs = {
+        "fmiVersion": version,
+        "modelName": table.name,
+        ("guid" if version == "2.0" else "instantiationToken"): token,
+        "description": table.description,
+        "version": package_version,
+        "author": "sprayboom developers",
+        "generationTool": GENERATION_TOOL,
+        "generationDateAndTime": generated.strftime("%Y-%m-%dT%H:%M:%SZ"),
+        "variableNamingConvention": "structured",
+    }
+    if version == "2.0":
+        attrs["numberOfEventIndicators"] = "0"
+    return ET.Element("fmiModelDescription", attrs)
+
+
+def _serialize(root: ET.Element) -> str:
+    ET.indent(root, space="  ")
+    return '<?xml version="1.0" encoding="UTF-8"?>\n' + ET.tostring(root, encoding="unicode") + "\n"
+
+
+def fmi2_model_description(table: ModelTable, token: str, source_files: list[str], package_version: str,
+                           generated: datetime | None = None) -> str:
+    """modelDescription.xml for FMI 2.0 co-simulation; arrays become scalar elements ``A[i,j]``."""
+    generated = generated or datetime.now(timezone.utc)
+    root = _root("2.0", table, token, package_version, generated)
+    cs = ET.SubElement(root, "CoSimulation", {
+        "modelIdentifier": table.name,
+        "needsExecutionTool": "false",
+        "canHandleVariableCommunicationStepSize": "true",
+        "canInterpolateInputs": "false",
+        "maxOutputDerivativeOrder": "0",
+        "canRunAsynchronuously": "false",
+        "canBeInstantiatedOnlyOncePerProcess": "false",
+        "canNotUseMemoryManagementFunctions": "true",
+        "canGetAndSetFMUstate": "true",
+        "canSerializeFMUstate": "true",
+        "providesDirectionalDerivative": "false",
+    })
+    files = ET.SubElement(cs, "SourceFiles")
+    for name in source_files:
+        ET.SubElement(files, "File", name=name)
+    _units(root, table)
+    _log_categories(root)
+    _default_experiment(root, table)
+    variables = ET.SubElement(root, "ModelVariables")
+    index: dict[str, int] = {}  # one-based ScalarVariable index of each (element) name
+    for v in table.variables:
+        vr0 = table.value_references[v.name]
+        for k, element in enumerate(v.element_names()):
+            attrs = {"name": element, "valueReference": str(vr0 + k), "description": _description(v),
+                     "causality": v.causality, "variability": v.variability}
+            sv = ET.SubElement(variables, "ScalarVariable", attrs)
+            type_attrs = {}
+            if v.start is not None:
+                value = v.start[k] if isinstance(v.start, list) else v.start
+                type_attrs["start"] = _start_text(v, value)
+            if v.unit:
+                type_attrs["unit"] = v.unit
+            if v.min is not None:
+                type_attrs["min"] = _start_text(v, v.min)
+            if v.max is not None:
+                type_attrs["max"] = _start_text(v, v.max)
+            ET.SubElement(sv, _FMI2_TYPES[v.type], type_attrs)
+            index[element] = len(index) + 1
+    structure = ET.SubElement(root, "ModelStructure")
+    outputs = [v for v in table.variables if v.causality == "output"]
+    if outputs:
+        out = ET.SubElement(structure, "Outputs")
+        for v in outputs:
+            deps = " ".join(str(index[d]) for d in v.depends_on)
+            for element in v.element_names():
+                ET.SubElement(out, "Unknown", index=str(index[element]), dependencies=deps)
+        init = ET.SubElement(structure, "InitialUnknowns")
+        for v in outputs:
+            for element in v.element_names():
+                ET.SubElement(init, "Unknown", index=str(index[element]))
+    return _serialize(root)
+
+
+def fmi3_model_description(table: ModelTable, token: str, package_version: str,
+                           generated: datetime | None = None) -> str:
+    """modelDescription.xml for FMI 3.0 co-simulation; arrays stay arrays with Dimension elements."""
+    generated = generated or datetime.now(timezone.utc)
+    root = _root("3.0", table, token, package_version, generated)
+    ET.SubElement(root, "CoSimulation", {
+        "modelIdentifier": table.name,
+        "canHandleVariableCommunicationStepSize": "true",
+        "canBeInstantiatedOnlyOncePerProcess": "false",
+        "canGetAndSetFMUState": "true",
+        "canSerializeFMUState": "true",
+        "providesDirectionalDerivatives": "false",
+        "providesAdjointDerivatives": "false",
+        "maxOutputDerivativeOrder": "0",
+        "hasEventMode": "false",
+        "providesIntermediateUpdate": "false",
+        "canReturnEarlyAfterIntermediateUpdate": "false",
+    })
+    _units(root, table)
+    _log_categories(root)
+    _default_experiment(root, table)
+    variables = ET.SubElement(root, "ModelVariables")
+    ET.SubElement(variables, "Float64", name="time", valueReference="0", causality="independent",
+                  variability="continuous", description="Simulation time", unit="s")
+    for v in table.variables:
+        attrs = {"name": v.name, "valueReference": str(table.value_references[v.name]),
+                 "description": _description(v), "causality": v.causality, "variability": v.variability}
+        if v.unit:
+            attrs["unit"] = v.unit
+        if v.min is not None:
+            attrs["min"] = _start_text(v, v.min)
+        if v.max is not None:
+            attrs["max"] = _start_text(v, v.max)
+        if v.start is not None and v.type != "String":
+            values = v.start if isinstance(v.start, list) else [v.start]
+            attrs["start"] = " ".join(_start_text(v, x) for x in values)
+        element = ET.SubElement(variables, v.type, attrs)
+        if v.type == "String" and v.start is not None:
+            ET.SubElement(element, "Start", value=v.start)
+        for d in v.dimensions:
+            ET.SubElement(element, "Dimension", start=str(d))
+    structure = ET.SubElement(root, "ModelStructure")
+    outputs = [v for v in table.variables if v.causality == "output"]
+    for v in outputs:
+        deps = " ".join(str(table.value_references[d]) for d in v.depends_on)
+        ET.SubElement(structure, "Output", valueReference=str(table.value_references[v.name]), dependencies=deps)
+    for v in outputs:
+        ET.SubElement(structure, "InitialUnknown", valueReference=str(table.value_references[v.name]))
+    return _serialize(root)
+
+
+def build_description(table: ModelTable, source_files: list[str]) -> str:
+    """sources/buildDescription.xml of an FMI 3 source-code FMU."""
+    root = ET.Element("fmiBuildDescription", fmiVersion="3.0")
+    config = ET.SubElement(root, "BuildConfiguration", modelIdentifier=table.name)
+    files = ET.SubElement(config, "SourceFileSet", language="C99")
+    for name in source_files:
+        ET.SubElement(files, "SourceFile", name=name)
+    return _serialize(root)
+
+
+def variables_markdown(table: ModelTable) -> str:
+    """The table as Markdown: the generated reference in docs/ and the FMU documentation."""
+    lines = [f"# {table.name}", "", table.description, "",
+             f"Generated from `fmu_src/{table.name}/variables.toml` by `python build_fmu.py --docs docs/`.", ""]
+    for causality, title in (("input", "Inputs"), ("output", "Outputs"), ("parameter", "Parameters")):
+        rows = table.by_causality(causality)
+        if not rows:
+            continue
+        lines += [f"## {title}", ""]
+        if causality == "parameter":
+            lines += ["| name | default | unit | description | source of the default |", "|---|---|---|---|---|"]
+        else:
+            lines += ["| name | unit | description |", "|---|---|---|"]
+        for v in rows:
+            desc = v.description + (" (must be > 0)" if v.positive else "")
+            if causality == "parameter":
+                start = v.start if not isinstance(v.start, list) else f"{len(v.start)} values"
+                lines.append(f"| `{v.name}` | {start} | {v.unit or ''} | {desc} | {v.source or ''} |")
+            else:
+                lines.append(f"| `{v.name}` | {v.unit or ''} | {desc} |")
+        lines.append("")
+    return "\n".join(lines)
+
+
+def variables_html(table: ModelTable) -> str:
+    """Minimal HTML documentation page shipped inside the FMU."""
+    rows = []
+    for v in table.variables:
+        start = "" if v.start is None else (f"{len(v.start)} values" if isinstance(v.start, list) else v.start)
+        rows.append("<tr>" + "".join(f"<td>{html.escape(str(c))}</td>" for c in (
+            v.name, v.causality, v.unit or "", start, v.description, v.source or "")) + "</tr>")
+    return (
+        "<!DOCTYPE html>\n<html><head><meta charset=\"utf-8\"><title>" + html.escape(table.name) + "</title></head>"
+        "<body><h1>" + html.escape(table.name) + "</h1><p>" + html.escape(table.description) + "</p>"
+        "<table border=\"1\"><tr><th>name</th><th>causality</th><th>unit</th><th>start</th>"
+        "<th>description</th><th>source</th></tr>" + "".join(rows) + "</table></body></html>\n"
+    )

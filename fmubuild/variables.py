@@ -1,0 +1,251 @@
+"""Variable tables: one ``fmu_src/<Model>/variables.toml`` per model.
+
+A table is the single source of a model's variables: names, causality, type, unit, start value,
+limits, description and the source of each default. :func:`load_model_table` reads and checks it;
+the XML generator, the C generator and the Python parameter sets all work from the result.
+"""
+
+from __future__ import annotations
+
+import re
+import tomllib
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Mapping
+
+from fmubuild.units import UNITS
+
+MODELS = ("BoomPlant", "BoomController", "Track", "Tractor")
+
+_SECTIONS = {"parameters": "parameter", "inputs": "input", "outputs": "output"}
+_TYPES = ("Float64", "Int32", "Boolean", "String")
+_VARIABILITIES = ("fixed", "tunable", "discrete", "continuous")
+_KEYS = {
+    "type", "start", "unit", "min", "max", "positive", "description", "source", "variability",
+    "depends_on", "dimensions", "capacity",
+}
+_MODEL_KEYS = {"name", "description", "default_step", "default_stop_time", "sample_period"}
+_IDENTIFIER = re.compile(r"^[A-Za-z_][A-Za-z0-9_]*$")
+
+
+class VariableTableError(ValueError):
+    """A variable table is malformed; the message names the file and the offending entry."""
+
+
+@dataclass(frozen=True)
+class Variable:
+    """One FMU variable as declared in a table."""
+
+    name: str
+    causality: str  # "parameter", "input" or "output"
+    type: str  # "Float64", "Int32", "Boolean" or "String"
+    variability: str
+    description: str
+    start: Any = None  # scalar, or a flat row-major list for arrays; None for outputs
+    unit: str | None = None
+    min: float | None = None
+    max: float | None = None
+    positive: bool = False
+    source: str | None = None
+    depends_on: tuple[str, ...] = ()
+    dimensions: tuple[int, ...] = ()
+    capacity: int = 0  # String buffer size in bytes, including the terminator
+
+    @property
+    def count(self) -> int:
+        """Number of scalar elements (1 for scalars)."""
+        n = 1
+        for d in self.dimensions:
+            n *= d
+        return n
+
+    def element_names(self) -> list[str]:
+        """FMI 2 structured names of the elements, e.g. ``A[1,1]``, ``A[1,2]`` (one-based)."""
+        if not self.dimensions:
+            return [self.name]
+        if len(self.dimensions) == 1:
+            return [f"{self.name}[{i + 1}]" for i in range(self.dimensions[0])]
+        rows, cols = self.dimensions
+        return [f"{self.name}[{i + 1},{j + 1}]" for i in range(rows) for j in range(cols)]
+
+
+@dataclass(frozen=True)
+class ModelTable:
+    """All variables of one model, with value references assigned in table order."""
+
+    name: str
+    description: str
+    variables: tuple[Variable, ...]
+    path: Path
+    default_step: float = 1e-3
+    default_stop_time: float = 10.0
+    sample_period: float | None = None
+    value_references: Mapping[str, int] = field(default_factory=dict)
+
+    def variable(self, name: str) -> Variable:
+        """The variable called ``name``; KeyError naming the model otherwise."""
+        for v in self.variables:
+            if v.name == name:
+                return v
+        raise KeyError(f"{self.name} has no variable {name!r}")
+
+    def by_causality(self, causality: str) -> list[Variable]:
+        return [v for v in self.variables if v.causality == causality]
+
+
+def fmu_src_dir() -> Path:
+    """The ``fmu_src`` folder of the source tree (the project is installed editable)."""
+    path = Path(__file__).resolve().parents[1] / "fmu_src"
+    if not path.is_dir():
+        raise FileNotFoundError(
+            f"{path} not found: fmubuild works from the source tree (pip install -e .)"
+        )
+    return path
+
+
+def table_path(model: str) -> Path:
+    return fmu_src_dir() / model / "variables.toml"
+
+
+def _fail(path: Path, where: str, message: str) -> VariableTableError:
+    return VariableTableError(f"{path}: {where}: {message}")
+
+
+def _infer_type(path: Path, where: str, start: Any) -> str:
+    if isinstance(start, bool):
+        return "Boolean"
+    if isinstance(start, int):
+        return "Int32"
+    if isinstance(start, float):
+        return "Float64"
+    if isinstance(start, str):
+        return "String"
+    raise _fail(path, where, "give 'type' (start value of an unknown kind)")
+
+
+def _resolve_dimensions(path: Path, where: str, dims: Any, sizes: Mapping[str, int]) -> tuple[int, ...]:
+    if not isinstance(dims, list) or not 1 <= len(dims) <= 2:
+        raise _fail(path, where, "'dimensions' must be a list of one or two sizes")
+    out = []
+    for d in dims:
+        if isinstance(d, str):
+            if d not in sizes:
+                raise _fail(path, where, f"dimension {d!r} is not known at build time")
+            d = sizes[d]
+        if not isinstance(d, int) or isinstance(d, bool) or d < 1:
+            raise _fail(path, where, f"dimension {d!r} must be a positive integer")
+        out.append(d)
+    return tuple(out)
+
+
+def _variable(path: Path, section: str, name: str, entry: Mapping[str, Any],
+              sizes: Mapping[str, int], starts: Mapping[str, Any]) -> Variable:
+    where = f"[{section}.{name}]"
+    if not _IDENTIFIER.match(name):
+        raise _fail(path, where, "a variable name must be a C identifier")
+    unknown = set(entry) - _KEYS
+    if unknown:
+        raise _fail(path, where, f"unknown key(s) {sorted(unknown)}")
+    causality = _SECTIONS[section]
+    start = starts.get(name, entry.get("start"))
+    vtype = entry.get("type") or (_infer_type(path, where, start) if start is not None else "Float64")
+    if vtype not in _TYPES:
+        raise _fail(path, where, f"type {vtype!r} is not one of {_TYPES}")
+    if vtype == "Float64" and isinstance(start, int) and not isinstance(start, bool):
+        start = float(start)
+    dims = _resolve_dimensions(path, where, entry["dimensions"], sizes) if "dimensions" in entry else ()
+    if causality == "output":
+        if start is not None:
+            raise _fail(path, where, "an output has no start value (initial = calculated)")
+    elif start is None:
+        start = {"Float64": 0.0, "Int32": 0, "Boolean": False, "String": ""}[vtype]
+    if dims and causality != "output":
+        n = 1
+        for d in dims:
+            n *= d
+        if isinstance(start, (int, float)) and not isinstance(start, bool):
+            start = [float(start)] * n
+        if not isinstance(start, list) or len(start) != n:
+            raise _fail(path, where, f"start must have {n} elements for dimensions {dims}")
+    default_variability = {"parameter": "fixed", "input": "continuous" if vtype == "Float64" else "discrete",
+                           "output": "continuous" if vtype == "Float64" else "discrete"}[causality]
+    variability = entry.get("variability", default_variability)
+    if variability not in _VARIABILITIES:
+        raise _fail(path, where, f"variability {variability!r} is not one of {_VARIABILITIES}")
+    unit = entry.get("unit")
+    if unit is not None and unit not in UNITS:
+        raise _fail(path, where, f"unit {unit!r} is not defined in fmubuild/units.py")
+    description = entry.get("description")
+    if not description:
+        raise _fail(path, where, "a description is required")
+    if causality == "parameter" and not entry.get("source"):
+        raise _fail(path, where, "a parameter must state the source of its default ('source')")
+    depends_on = tuple(entry.get("depends_on", ()))
+    capacity = int(entry.get("capacity", 4096 if vtype == "String" else 0))
+    return Variable(
+        name=name, causality=causality, type=vtype, variability=variability, description=description,
+        start=start, unit=unit, min=entry.get("min"), max=entry.get("max"),
+        positive=bool(entry.get("positive", False)), source=entry.get("source"),
+        depends_on=depends_on, dimensions=dims, capacity=capacity,
+    )
+
+
+def parse_model_table(text: str, path: Path, sizes: Mapping[str, int] | None = None,
+                      starts: Mapping[str, Any] | None = None) -> ModelTable:
+    """Parse and check the TOML text of a table.
+
+    Parameters
+    ----------
+    text, path : the TOML text and the file it came from (for messages)
+    sizes : values of symbolic array dimensions (e.g. the controller's state count)
+    starts : start values that replace the table's (e.g. the controller's matrices)
+    """
+    sizes = sizes or {}
+    starts = starts or {}
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise VariableTableError(f"{path}: not valid TOML: {exc}") from exc
+    model = data.get("model")
+    if not isinstance(model, dict) or "name" not in model:
+        raise _fail(path, "[model]", "the table needs a [model] section with a name")
+    unknown = set(model) - _MODEL_KEYS
+    if unknown:
+        raise _fail(path, "[model]", f"unknown key(s) {sorted(unknown)}")
+    extra = set(data) - set(_SECTIONS) - {"model"}
+    if extra:
+        raise _fail(path, "top level", f"unknown section(s) {sorted(extra)}")
+    variables: list[Variable] = []
+    for section in data:
+        if section == "model":
+            continue
+        for name, entry in data[section].items():
+            variables.append(_variable(path, section, name, entry, sizes, starts))
+    names = [v.name for v in variables]
+    duplicates = {n for n in names if names.count(n) > 1}
+    if duplicates:
+        raise _fail(path, "variables", f"duplicate names {sorted(duplicates)}")
+    inputs = {v.name for v in variables if v.causality == "input"}
+    for v in variables:
+        bad = [d for d in v.depends_on if d not in inputs]
+        if bad:
+            raise _fail(path, f"[outputs.{v.name}]", f"depends_on names {bad}, which are not inputs")
+    vrs: dict[str, int] = {}
+    next_vr = 1  # FMI 3 keeps 0 for the independent variable time
+    for v in variables:
+        vrs[v.name] = next_vr
+        next_vr += v.count  # FMI 2 gives each element its own value reference
+    return ModelTable(
+        name=model["name"], description=" ".join(model.get("description", "").split()),
+        variables=tuple(variables), path=path,
+        default_step=float(model.get("default_step", 1e-3)),
+        default_stop_time=float(model.get("default_stop_time", 10.0)),
+        sample_period=model.get("sample_period"), value_references=vrs,
+    )
+
+
+def load_model_table(model: str, sizes: Mapping[str, int] | None = None,
+                     starts: Mapping[str, Any] | None = None) -> ModelTable:
+    """Read ``fmu_src/<model>/variables.toml``; see :func:`parse_model_table`."""
+    path = table_path(model)
+    return parse_model_table(path.read_text(encoding="utf-8"), path, sizes, starts)

@@ -1,0 +1,1 @@
+"""Command line and the main job of sprayboom."""
