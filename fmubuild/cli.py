@@ -44,11 +44,11 @@ def main(argv: list[str] | None = None) -> int:
         if args.out:
             versions = tuple(args.fmi_version or (2, 3))
             for model in args.model or BUILT_MODELS:
-                start = time.perf_counter()
-                paths = build_model(model, args.out, versions)
-                for path in paths:
+                for version in versions:
+                    start = time.perf_counter()
+                    (path,) = build_model(model, args.out, (version,))
                     print(f"built {path}  ({time.perf_counter() - start:.1f} s)")
-    except (BuildError, VariableTableError) as exc:
+    except (BuildError, VariableTableError, FileNotFoundError) as exc:
         print(f"build_fmu.py: error: {exc}", file=sys.stderr)
         return 1
     return 0

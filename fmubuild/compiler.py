@@ -10,7 +10,7 @@ from pathlib import Path
 import fmpy
 
 # C99, all warnings as errors, and only the FMI functions exported (the FMI headers mark them).
-CFLAGS = ["-std=c99", "-O2", "-fPIC", "-shared", "-fvisibility=hidden", "-Wall", "-Wextra", "-Werror"]
+CFLAGS = ["-std=c99", "-O2", "-fno-math-errno", "-fPIC", "-shared", "-fvisibility=hidden", "-Wall", "-Wextra", "-Werror"]
 
 
 class BuildError(RuntimeError):

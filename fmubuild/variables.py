@@ -7,6 +7,7 @@ the XML generator, the C generator and the Python parameter sets all work from t
 
 from __future__ import annotations
 
+import os
 import re
 import tomllib
 from dataclasses import dataclass, field
@@ -94,8 +95,10 @@ class ModelTable:
 
 
 def fmu_src_dir() -> Path:
-    """The ``fmu_src`` folder of the source tree (the project is installed editable)."""
-    path = Path(__file__).resolve().parents[1] / "fmu_src"
+    """The ``fmu_src`` folder: ``$SPRAYBOOM_FMU_SRC`` if set, else the one of the source tree
+    (the project is installed editable)."""
+    override = os.environ.get("SPRAYBOOM_FMU_SRC")
+    path = Path(override) if override else Path(__file__).resolve().parents[1] / "fmu_src"
     if not path.is_dir():
         raise FileNotFoundError(
             f"{path} not found: fmubuild works from the source tree (pip install -e .)"

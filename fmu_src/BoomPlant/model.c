@@ -10,15 +10,37 @@ enum { LEFT, RIGHT };
 
 static double clamp(double x, double lo, double hi) { return x < lo ? lo : (x > hi ? hi : x); }
 
-/* Mount motion at time t: inputs are values at the time they were set, extrapolated by their rates. */
+/* Mount motion at time t. The inputs are values at the time they were set; within a step they are
+ * extrapolated with their rates and with accelerations estimated from the rates of the previous
+ * step, so that the mount velocity does not jump at communication points (the seal friction
+ * responds to relative velocity within v_smooth, far below the jumps a held velocity makes). */
 typedef struct {
     double x, v, psi, r;
 } Mount;
 
 static Mount mount_at(const Instance *inst, double t) {
     const ModelVariables *p = &inst->d.v;
+    const ModelState *s = &inst->d.s;
     const double tau = t - inst->d.input_time;
-    return (Mount){p->x_mount + p->v_mount * tau, p->v_mount, p->psi_mount + p->r_mount * tau, p->r_mount};
+    return (Mount){p->x_mount + (p->v_mount + 0.5 * s->a_mount_est * tau) * tau, p->v_mount + s->a_mount_est * tau,
+                   p->psi_mount + (p->r_mount + 0.5 * s->yaw_acc_est * tau) * tau, p->r_mount + s->yaw_acc_est * tau};
+}
+
+static void begin_step(Instance *inst, double t0, double step_size) {
+    (void)step_size;
+    ModelState *s = &inst->d.s;
+    const ModelVariables *p = &inst->d.v;
+    const double dt = t0 - s->t_prev;
+    if (s->have_prev && dt > 0.0) {
+        s->a_mount_est = (p->v_mount - s->v_mount_prev) / dt;
+        s->yaw_acc_est = (p->r_mount - s->r_mount_prev) / dt;
+    } else {
+        s->a_mount_est = s->yaw_acc_est = 0.0;
+    }
+    s->v_mount_prev = p->v_mount;
+    s->r_mount_prev = p->r_mount;
+    s->t_prev = t0;
+    s->have_prev = true;
 }
 
 /* Rod position and velocity of cylinder `side` relative to mid-stroke, from frame and mount. */
@@ -209,6 +231,8 @@ static FmuStatus initialize(Instance *inst) {
     s->F_coulomb_eff = p->dither_factor * p->F_coulomb;
     s->F_static_eff = p->dither_factor * p->F_static;
 
+    s->have_prev = false;
+    s->a_mount_est = s->yaw_acc_est = 0.0;
     /* Start at rest at mid-stroke, moving with the mount. */
     double *x = inst->d.x;
     for (int i = 0; i < MODEL_N_STATES; i++) x[i] = 0.0;
@@ -276,6 +300,7 @@ static void outputs(Instance *inst) {
 
 const ModelHooks model_hooks = {
     .initialize = initialize,
+    .begin_step = begin_step,
     .max_step = max_step,
     .derivatives = derivatives,
     .project = project,

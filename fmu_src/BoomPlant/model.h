@@ -19,6 +19,10 @@ typedef struct {
     double omega_valve;       /* [rad/s] */
     double F_coulomb_eff;     /* seal friction with dither [N] */
     double F_static_eff;      /* [N] */
+    /* Mount rates seen at the previous step, to estimate the mount accelerations. */
+    double v_mount_prev, r_mount_prev, t_prev;
+    bool have_prev;
+    double a_mount_est, yaw_acc_est; /* [m/s2], [rad/s2] held over the current step */
 } ModelState;
 
 #endif

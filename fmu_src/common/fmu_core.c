@@ -207,6 +207,7 @@ FmuStatus fmu_do_step(Instance *inst, const char *function, double current_time,
         return FMU_ERROR;
     }
     const double t0 = inst->d.time;
+    if (model_hooks.begin_step) model_hooks.begin_step(inst, t0, step_size);
     if (model_hooks.sample_period && model_hooks.sample) {
         if (do_samples(inst, function, t0, step_size) != FMU_OK) return FMU_ERROR;
     }

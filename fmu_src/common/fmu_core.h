@@ -74,6 +74,8 @@ typedef struct {
     /* Check the parameter set as a whole and compute the initial state; FMU_OK or FMU_ERROR
      * (after logging which value is wrong). Called in initialization mode, possibly repeatedly. */
     FmuStatus (*initialize)(Instance *inst);
+    /* Called at the start of every doStep, before any sample or integration. */
+    void (*begin_step)(Instance *inst, double t0, double step_size);
     /* Largest internal integration step [s]; the core sub-steps doStep with RK4. */
     double (*max_step)(const Instance *inst);
     void (*derivatives)(const Instance *inst, double t, const double x[], double dxdt[]);

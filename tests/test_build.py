@@ -1,0 +1,92 @@
+"""build_fmu.py: what goes into an FMU, and that bad input stops the build with a clear message."""
+
+from __future__ import annotations
+
+import shutil
+import subprocess
+import sys
+import zipfile
+from pathlib import Path
+
+import pytest
+
+from fmubuild.cli import main as build_main
+from fmubuild.variables import VariableTableError, fmu_src_dir, parse_model_table
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+@pytest.mark.parametrize("version, platform", [(2, "linux64"), (3, "x86_64-linux")])
+def test_fmu_holds_binary_sources_and_description(plant_fmu, version, platform):
+    with zipfile.ZipFile(plant_fmu(version)) as z:
+        names = set(z.namelist())
+    assert "modelDescription.xml" in names
+    assert f"binaries/{platform}/BoomPlant.so" in names
+    for source in ("sources/fmu_core.c", "sources/model.c", "sources/model_variables.c",
+                   f"sources/fmi{version}_api.c"):
+        assert source in names
+    assert f"sources/fmi{5 - version}_api.c" not in names
+    assert ("sources/buildDescription.xml" in names) == (version == 3)
+
+
+def test_only_fmi_functions_are_exported(plant_fmu, tmp_path):
+    with zipfile.ZipFile(plant_fmu(2)) as z:
+        z.extract("binaries/linux64/BoomPlant.so", tmp_path)
+    out = subprocess.run(["nm", "-D", "--defined-only", str(tmp_path / "binaries/linux64/BoomPlant.so")],
+                         capture_output=True, text=True, check=True).stdout
+    exported = {line.split()[-1] for line in out.splitlines() if " T " in line}
+    assert exported, out
+    assert all(name.startswith("fmi2") for name in exported), sorted(exported)
+    assert "fmi2DoStep" in exported and "fmi2GetDirectionalDerivative" in exported
+
+
+def test_script_builds_into_out_dir(tmp_path):
+    result = subprocess.run([sys.executable, str(ROOT / "build_fmu.py"), "--out", str(tmp_path), "--model",
+                             "BoomPlant", "--fmi-version", "3"], capture_output=True, text=True, cwd=ROOT)
+    assert result.returncode == 0, result.stderr
+    assert (tmp_path / "fmi3" / "BoomPlant.fmu").is_file()
+    assert "built" in result.stdout
+
+
+def test_c_error_stops_the_build_with_the_compiler_message(tmp_path, monkeypatch, capsys):
+    src = tmp_path / "fmu_src"
+    shutil.copytree(fmu_src_dir(), src)
+    model = src / "BoomPlant" / "model.c"
+    model.write_text(model.read_text() + "\nint broken(void) { return undeclared_symbol; }\n")
+    monkeypatch.setenv("SPRAYBOOM_FMU_SRC", str(src))
+    assert build_main(["--out", str(tmp_path / "out"), "--model", "BoomPlant", "--fmi-version", "2"]) == 1
+    err = capsys.readouterr().err
+    assert "undeclared_symbol" in err and "error" in err
+    assert not (tmp_path / "out" / "fmi2" / "BoomPlant.fmu").exists()
+
+
+def test_malformed_table_is_refused_naming_file_and_entry(tmp_path):
+    path = tmp_path / "variables.toml"
+    good = '[model]\nname = "M"\n[parameters.k]\nstart = 1.0\ndescription = "gain"\nsource = "test"\n'
+    parse_model_table(good, path)
+    cases = {
+        '[model]\nname = "M"\n[parameters.k]\nstart = 1.0\ndescription = "gain"\n': "source",
+        '[model]\nname = "M"\n[parameters.k]\nstart = 1.0\nunit = "furlong"\ndescription = "d"\nsource = "s"\n': "furlong",
+        '[model]\nname = "M"\n[parameters.k]\nstart = 1.0\ncolour = 3\ndescription = "d"\nsource = "s"\n': "colour",
+        '[model]\nname = "M"\n[outputs.y]\ndescription = "d"\ndepends_on = ["nothing"]\n': "nothing",
+        '[model]\nname = "M"\n[parameters.k]\nstart = \n': "not valid TOML",
+    }
+    for text, word in cases.items():
+        with pytest.raises(VariableTableError) as info:
+            parse_model_table(text, path)
+        assert str(path) in str(info.value) and word in str(info.value)
+
+
+def test_docs_are_generated_from_the_table(tmp_path):
+    assert build_main(["--docs", str(tmp_path)]) == 0
+    text = (tmp_path / "BoomPlant.md").read_text()
+    assert "| `F_coulomb` |" in text and "DESIGN: 150-400 N" in text
+
+
+def test_committed_docs_match_the_tables(tmp_path):
+    """docs/ is generated; this fails when a table changed without `python build_fmu.py --docs docs/`."""
+    assert build_main(["--docs", str(tmp_path)]) == 0
+    for generated in tmp_path.glob("*.md"):
+        committed = ROOT / "docs" / generated.name
+        assert committed.is_file(), f"{committed} missing: run python build_fmu.py --docs docs/"
+        assert committed.read_text() == generated.read_text(), f"{committed} is stale"
