@@ -117,6 +117,11 @@ class Component:
             raise FMUError(f"{self.name}: cannot instantiate {self.path}: {exc}{self._log_text()}") from exc
         self._c = self.fmu.component
         self._dll = self.fmu.dll
+        # A second handle on the same loaded library whose functions have no argtypes: called
+        # with ready-made ctypes arguments they skip the per-call conversion (about half the
+        # cost of a call), which is what the hot loops use.
+        self._raw = ctypes.CDLL(self.fmu.dll._name)
+        self._handle = ctypes.c_void_p(self._c)
         if self.fmi_version == 3:
             self._step_flags = [ctypes.c_bool(), ctypes.c_bool(), ctypes.c_bool(), ctypes.c_double()]
             self._step_refs = [ctypes.byref(x) for x in self._step_flags]
@@ -223,13 +228,20 @@ class Component:
     def _raise_status(self, what: str, status: int, detail: str = "") -> None:
         raise FMUError(f"{self.name}: {what}{detail} returned {_STATUS.get(status, status)}{self._log_text()}")
 
-    def real_port(self, names: Sequence[str]) -> "RealPort":
-        """A preallocated fast accessor for the Real/Float64 scalars ``names``."""
+    def real_port(self, names: Sequence[str], buffer: np.ndarray | None = None) -> "RealPort":
+        """A preallocated fast accessor for the Real/Float64 scalars ``names`` (see RealPort)."""
         for name in names:
             v = self.variable(name)
             if v.type not in ("Real", "Float64"):
                 raise FMUError(f"{self.name}: {name} is {v.type}, not a real variable")
-        return RealPort(self, list(names))
+        return RealPort(self, list(names), buffer)
+
+    def raw_step(self, time: ctypes.c_double, step_size: ctypes.c_double):
+        """The raw doStep as ``(function, args)`` for hot loops: ``function(*args)`` steps from
+        ``time.value`` by ``step_size.value`` and returns the FMI status."""
+        if self.fmi_version == 2:
+            return self._raw.fmi2DoStep, (self._handle, time, step_size, ctypes.c_int(1))
+        return self._raw.fmi3DoStep, (self._handle, time, step_size, ctypes.c_bool(True), *self._step_refs)
 
     def terminate(self) -> None:
         self._call("terminate", self.fmu.terminate)
@@ -253,36 +265,39 @@ class Component:
 class RealPort:
     """Fixed list of real scalars of one component, read or written in one raw FMI call.
 
-    ``values`` is a ctypes double array; :meth:`array` gives a numpy view on it.
+    ``values`` is a float64 numpy array: the port's own, or a contiguous slice of a larger
+    array given as ``buffer`` (the master's signal vector), which the FMU then reads from or
+    writes into directly.
     """
 
-    def __init__(self, component: Component, names: list[str]):
+    def __init__(self, component: Component, names: list[str], buffer: np.ndarray | None = None):
         self.component = component
         self.names = names
         n = len(names)
+        self.values = np.zeros(n) if buffer is None else buffer
+        if self.values.shape != (n,) or self.values.dtype != np.float64 or not self.values.flags.c_contiguous:
+            raise ValueError(f"buffer must be a contiguous float64 array of {n} values")
         self._vrs = (ctypes.c_uint32 * n)(*[component.variables[x].value_reference for x in names])
-        self.values = (ctypes.c_double * n)()
-        self._n = n
-        dll = component._dll
+        pointer = self.values.ctypes.data_as(ctypes.POINTER(ctypes.c_double))
+        dll, count = component._raw, ctypes.c_size_t(n)  # raw functions: arguments ready-made
         if component.fmi_version == 2:
-            get, put = dll.fmi2GetReal, dll.fmi2SetReal
-            self._get_args = (component._c, self._vrs, n, self.values)
+            self._get, self._put = dll.fmi2GetReal, dll.fmi2SetReal
+            self.args = (component._handle, self._vrs, count, pointer)
         else:
-            get, put = dll.fmi3GetFloat64, dll.fmi3SetFloat64
-            self._get_args = (component._c, self._vrs, n, self.values, n)
-        self._get, self._put = get, put
+            self._get, self._put = dll.fmi3GetFloat64, dll.fmi3SetFloat64
+            self.args = (component._handle, self._vrs, count, pointer, count)
 
     def read(self) -> None:
         """Fetch the current values into :attr:`values`."""
-        status = self._get(*self._get_args)
+        status = self._get(*self.args)
         if status > 1:
             self.component._raise_status("get", status, f" of {self.names}")
 
     def write(self) -> None:
         """Send :attr:`values` to the FMU."""
-        status = self._put(*self._get_args)
+        status = self._put(*self.args)
         if status > 1:
             self.component._raise_status("set", status, f" of {self.names} = {list(self.values)}")
 
     def array(self) -> np.ndarray:
-        return np.ctypeslib.as_array(self.values)
+        return self.values

@@ -9,19 +9,23 @@ from pathlib import Path
 
 from fmubuild.build import build_model
 from fmubuild.compiler import BuildError
+from fmubuild.controller_design import DesignError, default_design_path, read_design
 from fmubuild.model_description import variables_markdown
-from fmubuild.variables import VariableTableError, load_model_table
+from fmubuild.variables import MODELS, VariableTableError, load_model_table
 
-BUILT_MODELS = ("BoomPlant",)
+BUILT_MODELS = MODELS
 
 
 def write_docs(folder: Path) -> list[Path]:
-    """Write docs/<Model>.md for every model from its variable table."""
+    """Write docs/<Model>.md for every model from its variable table (BoomController: the default design)."""
+    from fmubuild.build import model_inputs
+
     folder.mkdir(parents=True, exist_ok=True)
     paths = []
     for model in BUILT_MODELS:
+        table = model_inputs(model)[0] if model == "BoomController" else load_model_table(model)
         path = folder / f"{model}.md"
-        path.write_text(variables_markdown(load_model_table(model)), encoding="utf-8")
+        path.write_text(variables_markdown(table), encoding="utf-8")
         paths.append(path)
     return paths
 
@@ -33,6 +37,8 @@ def main(argv: list[str] | None = None) -> int:
                         help="build only this model (repeatable); default: all")
     parser.add_argument("--fmi-version", type=int, choices=(2, 3), action="append",
                         help="build only this FMI version (repeatable); default: both")
+    parser.add_argument("--controller", type=Path,
+                        help="controller design file (JSON) for BoomController; default: the committed design")
     parser.add_argument("--docs", type=Path, help="also write the variable reference (Markdown) to this folder")
     args = parser.parse_args(argv)
     if not args.out and not args.docs:
@@ -43,12 +49,18 @@ def main(argv: list[str] | None = None) -> int:
                 print(f"wrote {path}")
         if args.out:
             versions = tuple(args.fmi_version or (2, 3))
-            for model in args.model or BUILT_MODELS:
-                for version in versions:
-                    start = time.perf_counter()
-                    (path,) = build_model(model, args.out, (version,))
-                    print(f"built {path}  ({time.perf_counter() - start:.1f} s)")
-    except (BuildError, VariableTableError, FileNotFoundError) as exc:
+            models = args.model or BUILT_MODELS
+            if "BoomController" in models:
+                design_path = args.controller or default_design_path()
+                design = read_design(design_path)
+                print(f"BoomController: design {design_path}"
+                      f"{'' if args.controller else ' (the committed default)'}: {design.n_states} states, "
+                      f"Ts = {design.Ts:g} s; {design.provenance.get('summary', '')}")
+            for model in models:
+                start = time.perf_counter()
+                paths = build_model(model, args.out, versions, args.controller)
+                print(f"built {', '.join(str(p) for p in paths)}  ({time.perf_counter() - start:.1f} s)")
+    except (BuildError, VariableTableError, DesignError, FileNotFoundError) as exc:
         print(f"build_fmu.py: error: {exc}", file=sys.stderr)
         return 1
     return 0

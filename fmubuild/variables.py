@@ -82,6 +82,7 @@ class ModelTable:
     default_stop_time: float = 10.0
     sample_period: float | None = None
     value_references: Mapping[str, int] = field(default_factory=dict)
+    sizes: Mapping[str, int] = field(default_factory=dict)  # symbolic array dimensions
 
     def variable(self, name: str) -> Variable:
         """The variable called ``name``; KeyError naming the model otherwise."""
@@ -115,6 +116,8 @@ def _fail(path: Path, where: str, message: str) -> VariableTableError:
 
 
 def _infer_type(path: Path, where: str, start: Any) -> str:
+    if isinstance(start, list) and start:
+        start = start[0]
     if isinstance(start, bool):
         return "Boolean"
     if isinstance(start, int):
@@ -243,7 +246,7 @@ def parse_model_table(text: str, path: Path, sizes: Mapping[str, int] | None = N
         variables=tuple(variables), path=path,
         default_step=float(model.get("default_step", 1e-3)),
         default_stop_time=float(model.get("default_stop_time", 10.0)),
-        sample_period=model.get("sample_period"), value_references=vrs,
+        sample_period=model.get("sample_period"), value_references=vrs, sizes=dict(sizes),
     )
 
 

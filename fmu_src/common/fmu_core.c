@@ -316,25 +316,26 @@ static void *value_pointer(Instance *inst, const VariableInfo *info, size_t elem
 
 static bool check_value(const Instance *inst, const char *function, const VariableInfo *info, size_t element,
                         const FmuValue *value) {
-    char name[96];
-    fmu_element_name(info, element, name, sizeof(name));
+    const char *rule = NULL; /* the name is only formatted when a value is refused */
+    char detail[128];
     switch (info->type) {
         case VT_FLOAT64: {
             const double x = value->f;
             if (!isfinite(x)) {
-                fmu_error(inst, "%s: %s = %g is not a finite number", function, name, x);
-                return false;
+                rule = "is not a finite number";
+            } else if ((info->flags & VF_POSITIVE) && !(x > 0.0)) {
+                rule = "must be > 0";
+            } else if ((info->flags & VF_HAS_MIN) && x < info->min) {
+                snprintf(detail, sizeof(detail), "is below its minimum %g", info->min);
+                rule = detail;
+            } else if ((info->flags & VF_HAS_MAX) && x > info->max) {
+                snprintf(detail, sizeof(detail), "is above its maximum %g", info->max);
+                rule = detail;
             }
-            if ((info->flags & VF_POSITIVE) && !(x > 0.0)) {
-                fmu_error(inst, "%s: %s = %g must be > 0", function, name, x);
-                return false;
-            }
-            if ((info->flags & VF_HAS_MIN) && x < info->min) {
-                fmu_error(inst, "%s: %s = %g is below its minimum %g", function, name, x, info->min);
-                return false;
-            }
-            if ((info->flags & VF_HAS_MAX) && x > info->max) {
-                fmu_error(inst, "%s: %s = %g is above its maximum %g", function, name, x, info->max);
+            if (rule) {
+                char name[96];
+                fmu_element_name(info, element, name, sizeof(name));
+                fmu_error(inst, "%s: %s = %g %s", function, name, x, rule);
                 return false;
             }
             return true;
@@ -343,7 +344,7 @@ static bool check_value(const Instance *inst, const char *function, const Variab
             const int32_t n = value->i;
             if (((info->flags & VF_POSITIVE) && n <= 0) || ((info->flags & VF_HAS_MIN) && n < info->min) ||
                 ((info->flags & VF_HAS_MAX) && n > info->max)) {
-                fmu_error(inst, "%s: %s = %d is outside its range [%g, %g]", function, name, (int)n,
+                fmu_error(inst, "%s: %s = %d is outside its range [%g, %g]", function, info->name, (int)n,
                           (info->flags & VF_HAS_MIN) ? info->min : ((info->flags & VF_POSITIVE) ? 1.0 : -2147483648.0),
                           (info->flags & VF_HAS_MAX) ? info->max : 2147483647.0);
                 return false;
@@ -353,11 +354,11 @@ static bool check_value(const Instance *inst, const char *function, const Variab
         case VT_BOOLEAN: return true;
         case VT_STRING:
             if (!value->s) {
-                fmu_error(inst, "%s: %s: a NULL string is not a value", function, name);
+                fmu_error(inst, "%s: %s: a NULL string is not a value", function, info->name);
                 return false;
             }
             if (strlen(value->s) >= info->capacity) {
-                fmu_error(inst, "%s: %s is %zu characters long; at most %zu are allowed", function, name,
+                fmu_error(inst, "%s: %s is %zu characters long; at most %zu are allowed", function, info->name,
                           strlen(value->s), info->capacity - 1);
                 return false;
             }
@@ -407,12 +408,27 @@ FmuStatus fmu_set_values(Instance *inst, const char *function, VarType type, boo
         fmu_error(inst, "%s: NULL array for %zu value references", function, nvr);
         return FMU_ERROR;
     }
+    enum { CACHED = 32 }; /* lookups of short calls are kept for the second pass */
+    const VariableInfo *infos[CACHED];
+    size_t elements[CACHED];
+    bool any_input = false;
     for (int pass = 0; pass < 2; pass++) { /* pass 0 validates everything, pass 1 stores */
         size_t k = 0;
         for (size_t i = 0; i < nvr; i++) {
             size_t element;
-            const VariableInfo *info = variable_for_set(inst, function, vr[i], type, whole_arrays, &element);
-            if (!info) return FMU_ERROR;
+            const VariableInfo *info;
+            if (pass == 1 && i < CACHED) {
+                info = infos[i];
+                element = elements[i];
+            } else {
+                info = variable_for_set(inst, function, vr[i], type, whole_arrays, &element);
+                if (!info) return FMU_ERROR;
+                if (i < CACHED) {
+                    infos[i] = info;
+                    elements[i] = element;
+                }
+            }
+            any_input = any_input || info->causality == CAUS_INPUT;
             const size_t n = whole_arrays ? info->count : 1;
             if (n_values != SIZE_MAX && k + n > n_values) {
                 fmu_error(inst, "%s: nValues = %zu is too small for the variables given", function, n_values);
@@ -431,10 +447,7 @@ FmuStatus fmu_set_values(Instance *inst, const char *function, VarType type, boo
         }
     }
     if (nvr > 0) values_changed(inst);
-    for (size_t i = 0; i < nvr; i++) {
-        size_t element;
-        if (lookup(vr[i], whole_arrays, &element)->causality == CAUS_INPUT) inst->d.input_time = inst->d.time;
-    }
+    if (any_input) inst->d.input_time = inst->d.time;
     return FMU_OK;
 }
 

@@ -1,0 +1,741 @@
+"""Continuous-time rational fit of a measured FRF (Anthonis & Ramon 2003, section 3, eq. 2).
+
+Model structure (the paper's): equal numerator and denominator degree ``n`` and the two lowest
+numerator coefficients fixed at zero, because the plant maps cylinder set-points (positions) to
+accelerations, i.e. ``s**2`` times a position transfer function::
+
+    P(s) = B(s) / A(s)
+    B(s) = b_n s^n + b_{n-1} s^{n-1} + ... + b_2 s^2          (b_1 = b_0 = 0)
+    A(s) = s^n + a_{n-1} s^{n-1} + ... + a_0                  (monic: a_n = 1)
+
+so there are ``(n - 1) + n = 2n - 1`` real parameters.  The paper uses ``n = 5`` for translation
+and ``n = 4`` for rotation.
+
+Algorithm (see DESIGN.md section 6 for why each step is there):
+
+1. frequency scaling ``s = w_n * p`` (``w_n`` the geometric mean of the fitted lines' angular
+   frequencies) so that the powers of ``p`` on the lines stay near 1;
+2. Levy's linearised least squares ``min sum |w_k (B - sigma A)|^2`` as the start;
+3. Sanathanan-Koerner (SK) iterations: the same with extra weights ``1 / |A_previous|``;
+4. Levenberg-Marquardt (``scipy.optimize.least_squares``) on the paper's cost
+   ``sum |w_k (sigma_k - P(j w_k))|^2`` with real and imaginary parts stacked;
+5. stability check of the fitted poles.  When the fit is unstable, a restart constrained to
+   stable denominators (product of second-order factors with positive coefficients, started
+   from the reflected poles) is tried and accepted only if it fits (almost) as well; otherwise
+   the unstable model is reported: :class:`UnstableFitError` or ``stable=False``.
+
+Conventions: frequencies are given in Hz (``f_hz``) and converted to angular frequency
+``w = 2 pi f`` [rad/s]; ``s`` is in rad/s.  Coefficient arrays are highest power first, as
+``numpy.polyval`` and ``scipy.signal`` use them.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import TYPE_CHECKING, Iterable, Sequence
+
+import numpy as np
+import scipy.optimize
+
+if TYPE_CHECKING:
+    import control
+
+TRANSLATION_ORDER = 5
+"""Model order the paper chose for the translational (common-mode) channel sigma_t."""
+ROTATION_ORDER = 4
+"""Model order the paper chose for the rotational (differential-mode) channel sigma_r."""
+
+# Relative fit errors below this are "numerically exact": a stabilised restart that fits this
+# well is accepted even if it is not within stabilise_rtol of an (also exact) unstable fit.
+_EXACT_FIT_FLOOR = 1e-10
+
+
+class UnstableFitError(ValueError):
+    """The fitted model has poles with non-negative real part.
+
+    Attributes
+    ----------
+    order : int
+        Model order ``n``.
+    poles : numpy.ndarray
+        The unstable poles [rad/s] (complex).
+    fit : RationalFit
+        The full (unstable) fit, for inspection.
+    """
+
+    def __init__(self, fit: "RationalFit", message: str) -> None:
+        super().__init__(message)
+        self.fit = fit
+        self.order = fit.order
+        self.poles = fit.unstable_poles
+
+
+def _readonly(a: np.ndarray) -> np.ndarray:
+    a = np.array(a, copy=True)
+    a.setflags(write=False)
+    return a
+
+
+@dataclass(frozen=True, eq=False)
+class RationalFit:
+    """Result of :func:`fit_rational`: ``P(s) = polyval(numerator, s) / polyval(denominator, s)``.
+
+    Attributes
+    ----------
+    order : int
+        Degree ``n`` of numerator and denominator.
+    numerator : numpy.ndarray
+        ``[b_n, ..., b_2, 0, 0]``, length ``n + 1``, highest power of ``s`` [rad/s] first; the
+        last two entries are exactly zero.
+    denominator : numpy.ndarray
+        ``[1, a_{n-1}, ..., a_0]``, length ``n + 1``, highest power first, monic.
+    poles : numpy.ndarray
+        Roots of the denominator [rad/s], complex.
+    zeros : numpy.ndarray
+        Roots of the numerator [rad/s], complex, including the double zero at ``s = 0``.
+    fit_error : float
+        Unweighted relative error ``sqrt(sum |sigma - P|^2 / sum |sigma|^2)`` over the fitted lines.
+    max_error : float
+        ``max_k |sigma_k - P_k| / |sigma_k|`` (worst relative error on a single line).
+    line_error : numpy.ndarray
+        ``|sigma_k - P_k| / |sigma_k|`` per fitted line.
+    stable : bool
+        True when all poles have ``Re < 0``.
+    condition : float
+        2-norm condition number of the final weighted residual Jacobian with respect to the
+        frequency-scaled parameters (``2N x (2n - 1)``).
+    levy_condition : float
+        Condition number of the first (plain Levy) frequency-scaled least-squares matrix.
+    band_hz : tuple[float, float]
+        Lowest and highest fitted line [Hz].
+    n_lines : int
+        Number of fitted lines ``N``.
+    n_parameters : int
+        Number of free real parameters, ``2n - 1``.
+    scale_rad_s : float
+        Frequency scale ``w_n`` [rad/s] used internally (``s = w_n p``).
+    numerator_scaled, denominator_scaled : numpy.ndarray
+        The same model in the scaled variable ``p = s / w_n`` (denominator monic), better
+        conditioned for evaluation; :meth:`response` uses these.
+    weighted_cost : float
+        Final value of ``sum |w_k (sigma_k - P_k)|^2`` (the minimised cost, weights included).
+    sk_iterations : int
+        Sanathanan-Koerner iterations done after the Levy start.
+    lm_iterations : int
+        Jacobian evaluations (outer iterations) of the final nonlinear least-squares run.
+    lm_nfev : int
+        Residual evaluations of that run.
+    converged : bool
+        Whether the nonlinear least-squares run met its tolerance (not stopped by ``max_nfev``).
+    stabilised : bool
+        True when the returned model comes from the stability-constrained restart.
+    notes : tuple[str, ...]
+        Human-readable remarks (stabilisation attempts and their outcome).
+    """
+
+    order: int
+    numerator: np.ndarray
+    denominator: np.ndarray
+    poles: np.ndarray
+    zeros: np.ndarray
+    fit_error: float
+    max_error: float
+    line_error: np.ndarray
+    stable: bool
+    condition: float
+    levy_condition: float
+    band_hz: tuple[float, float]
+    n_lines: int
+    n_parameters: int
+    scale_rad_s: float
+    numerator_scaled: np.ndarray
+    denominator_scaled: np.ndarray
+    weighted_cost: float
+    sk_iterations: int
+    lm_iterations: int
+    lm_nfev: int
+    converged: bool
+    stabilised: bool = False
+    notes: tuple[str, ...] = field(default_factory=tuple)
+
+    @property
+    def unstable_poles(self) -> np.ndarray:
+        """Poles [rad/s] with ``Re >= 0``."""
+        return self.poles[self.poles.real >= 0.0]
+
+    def response(self, f_hz: float | np.ndarray) -> np.ndarray:
+        """Complex frequency response ``P(j 2 pi f)``.
+
+        Parameters
+        ----------
+        f_hz : float or array_like
+            Frequency [Hz].
+
+        Returns
+        -------
+        numpy.ndarray
+            Complex response, same shape as ``f_hz`` (0-d for a scalar).
+        """
+        f = np.asarray(f_hz, dtype=float)
+        p = 2j * np.pi * f / self.scale_rad_s
+        return np.polyval(self.numerator_scaled, p) / np.polyval(self.denominator_scaled, p)
+
+    def to_statespace(self, minimal_tol: float | None = None) -> "control.StateSpace":
+        """State-space realisation as a python-control ``StateSpace`` (time in s, s in rad/s).
+
+        Built as the controllable canonical form of the frequency-scaled model (better
+        conditioned than the raw coefficients, and it carries exactly the fitted poles) and
+        then un-scaled: with ``s = w_n p``, ``x' = w_n (A_p x + B_p u)``, ``y = C_p x + D_p u``.
+        It has ``order`` states and is minimal whenever numerator and denominator share no
+        root, which holds for a generic fit.
+
+        Parameters
+        ----------
+        minimal_tol : float, optional
+            If given, additionally remove (near-)cancelling pole-zero pairs with
+            ``control.minreal(..., tol=minimal_tol)``, e.g. after an over-ordered fit on exact data.
+        """
+        import control  # local: python-control is slow to import and only needed here
+        import scipy.signal
+
+        a, b, c, d = scipy.signal.tf2ss(self.numerator_scaled, self.denominator_scaled)
+        w = self.scale_rad_s
+        sys = control.ss(w * a, w * b, c, d)
+        if minimal_tol is not None:
+            sys = control.minreal(sys, tol=minimal_tol, verbose=False)
+        return sys
+
+    def summary(self) -> str:
+        """A few lines of text: order, error, stability and the poles in Hz."""
+        lines = [
+            f"order {self.order} ({self.n_parameters} parameters, {self.n_lines} lines, "
+            f"{self.band_hz[0]:.3g}-{self.band_hz[1]:.3g} Hz)",
+            f"fit error {self.fit_error:.3e}, max line error {self.max_error:.3e}, "
+            f"cond(J) {self.condition:.3e}, stable: {self.stable}"
+            + (" (stabilised)" if self.stabilised else ""),
+            "poles: " + ", ".join(_format_pole(p) for p in self.poles),
+        ]
+        lines.extend(self.notes)
+        return "\n".join(lines)
+
+
+@dataclass(frozen=True, eq=False)
+class OrderRow:
+    """One row of :func:`order_table`.
+
+    ``fit`` is the full :class:`RationalFit` of that order (possibly unstable).
+    """
+
+    order: int
+    n_parameters: int
+    fit_error: float
+    max_error: float
+    stable: bool
+    condition: float
+    fit: RationalFit
+
+
+# ----------------------------------------------------------------------------- validation
+
+
+def _validate(
+    f_hz: object,
+    sigma: object,
+    order: object,
+    weights: object | None,
+    band_hz: tuple[float, float] | None,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, int]:
+    """Check the arguments; return the selected lines ``(f_hz, sigma, weights, order)``."""
+    if isinstance(order, (bool, np.bool_)) or not isinstance(order, (int, np.integer)):
+        raise ValueError(f"order must be an integer >= 2, got {order!r}")
+    order = int(order)
+    if order < 2:
+        raise ValueError(
+            f"order must be >= 2 (the numerator holds s^2 ... s^n), got {order}"
+        )
+    f = np.asarray(f_hz, dtype=float)
+    s = np.asarray(sigma, dtype=complex)
+    if f.ndim != 1:
+        raise ValueError(f"f_hz must be one-dimensional, got shape {f.shape}")
+    if s.shape != f.shape:
+        raise ValueError(f"sigma has shape {s.shape} but f_hz has shape {f.shape}")
+    if not np.all(np.isfinite(f)):
+        raise ValueError("f_hz contains non-finite values")
+    if not np.all(f > 0.0):
+        raise ValueError("f_hz must be strictly positive [Hz]")
+    if not np.all(np.isfinite(s)):
+        raise ValueError("sigma contains non-finite values")
+    if weights is None:
+        w = np.ones_like(f)
+    else:
+        w = np.asarray(weights, dtype=float)
+        if w.shape != f.shape:
+            raise ValueError(f"weights has shape {w.shape} but f_hz has shape {f.shape}")
+        if not np.all(np.isfinite(w)):
+            raise ValueError("weights contains non-finite values")
+        if not np.all(w > 0.0):
+            raise ValueError("weights must be strictly positive")
+    if band_hz is not None:
+        lo, hi = (float(x) for x in band_hz)
+        if not (np.isfinite(lo) and np.isfinite(hi) and 0.0 <= lo < hi):
+            raise ValueError(
+                f"band_hz must be (low, high) with 0 <= low < high [Hz], got {band_hz!r}"
+            )
+        keep = (f >= lo) & (f <= hi)
+        f, s, w = f[keep], s[keep], w[keep]
+    n_par = 2 * order - 1
+    # Each complex line gives two real equations.
+    if 2 * f.size < n_par:
+        raise ValueError(
+            f"f_hz/sigma: {f.size} lines (in band) give {2 * f.size} real equations, fewer than "
+            f"the {n_par} parameters of an order-{order} model; "
+            f"need at least {(n_par + 1) // 2} lines"
+        )
+    if not np.any(s != 0.0):
+        raise ValueError("sigma is identically zero on the fitted lines")
+    return f, s, w, order
+
+
+# ----------------------------------------------------------------------------- model helpers
+
+
+def _powers(p: np.ndarray, n: int) -> np.ndarray:
+    """Vandermonde matrix ``V[k, i] = p_k ** (n - i)``, i = 0..n (highest power first)."""
+    return p[:, None] ** np.arange(n, -1, -1)[None, :]
+
+
+def _split(theta: np.ndarray, n: int) -> tuple[np.ndarray, np.ndarray]:
+    """Parameter vector -> (numerator, denominator), highest power first, length n + 1."""
+    num = np.concatenate([theta[: n - 1], [0.0, 0.0]])
+    den = np.concatenate([[1.0], theta[n - 1 :]])
+    return num, den
+
+
+def _response(
+    theta: np.ndarray, V: np.ndarray, n: int
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Model response on the lines: (P, B, A), all complex (N,)."""
+    num, den = _split(theta, n)
+    B = V @ num.astype(complex)
+    A = V @ den.astype(complex)
+    return B / A, B, A
+
+
+def _stack(z: np.ndarray) -> np.ndarray:
+    """Complex (N, ...) -> real (2N, ...): real parts above imaginary parts."""
+    return np.concatenate([z.real, z.imag], axis=0)
+
+
+def _linear_step(
+    V: np.ndarray, sigma: np.ndarray, w: np.ndarray, n: int, A_prev: np.ndarray | None
+) -> tuple[np.ndarray, float]:
+    """One Levy (A_prev None) or Sanathanan-Koerner step; returns (theta, condition).
+
+    Solves ``min sum |w_k / A_prev_k (B_k - sigma_k A_k)|^2`` with ``A`` monic, linear in theta.
+    """
+    r = w if A_prev is None else w / np.abs(A_prev)
+    M = np.concatenate([V[:, : n - 1], -sigma[:, None] * V[:, 1:]], axis=1) * r[:, None]
+    rhs = sigma * V[:, 0] * r
+    Mr, rr = _stack(M), _stack(rhs)
+    cond = float(np.linalg.cond(Mr))
+    # Column equilibration on top of the frequency scaling: cheap, and it keeps lstsq's rank
+    # decisions meaningful when sigma's magnitude is far from 1.
+    c = np.linalg.norm(Mr, axis=0)
+    c[c == 0.0] = 1.0
+    x, *_ = np.linalg.lstsq(Mr / c, rr, rcond=None)
+    return x / c, cond
+
+
+def _residual_and_jacobian(
+    theta: np.ndarray, V: np.ndarray, sigma: np.ndarray, w: np.ndarray, n: int
+) -> tuple[np.ndarray, np.ndarray]:
+    """Stacked real residual w (sigma - P), shape (2N,), and its Jacobian, (2N, 2n - 1)."""
+    P, B, A = _response(theta, V, n)
+    res = w * (sigma - P)
+    # dP/db_i = p^i / A ; dP/da_i = -P p^i / A ; residual = w (sigma - P).
+    J = np.concatenate([V[:, : n - 1] / A[:, None], -(P / A)[:, None] * V[:, 1:]], axis=1)
+    J = -w[:, None] * J
+    return _stack(res), _stack(J)
+
+
+def _nonlinear_ls(
+    theta0: np.ndarray,
+    V: np.ndarray,
+    sigma: np.ndarray,
+    w: np.ndarray,
+    n: int,
+    method: str,
+    max_nfev: int | None,
+) -> scipy.optimize.OptimizeResult:
+    """Minimise the paper's cost (weighted) over the coefficient vector, from theta0."""
+
+    def fun(t: np.ndarray) -> np.ndarray:
+        return _residual_and_jacobian(t, V, sigma, w, n)[0]
+
+    def jac(t: np.ndarray) -> np.ndarray:
+        return _residual_and_jacobian(t, V, sigma, w, n)[1]
+
+    sol = scipy.optimize.least_squares(
+        fun, theta0, jac=jac, method=method, x_scale="jac",
+        ftol=1e-12, xtol=1e-12, gtol=1e-12, max_nfev=max_nfev,
+    )
+    return sol
+
+
+# ----------------------------------------------------------------------------- stabilisation
+
+
+def _reflect(roots: np.ndarray) -> np.ndarray:
+    """Mirror right-half-plane (and imaginary-axis) roots into the open left half plane."""
+    r = roots.copy()
+    bad = r.real >= 0.0
+    mag = np.maximum(np.abs(r[bad]), 1e-6)
+    r[bad] = -np.maximum(np.abs(r[bad].real), 1e-3 * mag) + 1j * r[bad].imag
+    return r
+
+
+def _factor_params(roots: np.ndarray) -> np.ndarray:
+    """Stable roots -> log-coefficients of second-order factors (p^2 + c1 p + c0) [and (p + c)].
+
+    Complex pairs give one quadratic each, real roots are paired in sorted order; with an
+    odd count one linear factor remains (it is put last).
+    """
+    tol = 1e-9 * max(1.0, float(np.max(np.abs(roots))))
+    upper = roots[roots.imag > tol]
+    reals = np.sort(roots[np.abs(roots.imag) <= tol].real)
+    quads = [(-2.0 * q.real, abs(q) ** 2) for q in upper]
+    for i in range(0, len(reals) - 1, 2):
+        quads.append((-(reals[i] + reals[i + 1]), reals[i] * reals[i + 1]))
+    phi = [np.log(c) for pair in quads for c in pair]
+    if len(reals) % 2:
+        phi.append(np.log(-reals[-1]))
+    return np.array(phi, dtype=float)
+
+
+def _den_from_factors(phi: np.ndarray, n: int) -> np.ndarray:
+    den = np.array([1.0])
+    e = np.exp(phi)
+    for k in range(n // 2):
+        den = np.convolve(den, [1.0, e[2 * k], e[2 * k + 1]])
+    if n % 2:
+        den = np.convolve(den, [1.0, e[-1]])
+    return den
+
+
+def _stable_ls(
+    b0: np.ndarray,
+    phi0: np.ndarray,
+    V: np.ndarray,
+    p: np.ndarray,
+    sigma: np.ndarray,
+    w: np.ndarray,
+    n: int,
+    max_nfev: int | None,
+) -> tuple[np.ndarray, scipy.optimize.OptimizeResult]:
+    """Nonlinear LS with the denominator constrained to a product of stable factors."""
+    nb = n - 1
+
+    def parts(x: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        b, phi = x[:nb], x[nb:]
+        e = np.exp(phi)
+        num = np.concatenate([b, [0.0, 0.0]])
+        den = _den_from_factors(phi, n)
+        B = V @ num.astype(complex)
+        A = V @ den.astype(complex)
+        return b, e, B, A
+
+    def fun(x: np.ndarray) -> np.ndarray:
+        _, _, B, A = parts(x)
+        return _stack(w * (sigma - B / A))
+
+    def jac(x: np.ndarray) -> np.ndarray:
+        _, e, B, A = parts(x)
+        P = B / A
+        cols = [V[:, :nb] / A[:, None]]
+        for k in range(n // 2):
+            q = p**2 + e[2 * k] * p + e[2 * k + 1]
+            # d log(A) / d phi = (d q / d phi) / q, and dP = -P dlog(A).
+            cols.append((-P * e[2 * k] * p / q)[:, None])
+            cols.append((-P * e[2 * k + 1] / q)[:, None])
+        if n % 2:
+            cols.append((-P * e[-1] / (p + e[-1]))[:, None])
+        return _stack(-w[:, None] * np.concatenate(cols, axis=1))
+
+    sol = scipy.optimize.least_squares(
+        fun, np.concatenate([b0, phi0]), jac=jac, method="lm", x_scale="jac",
+        ftol=1e-12, xtol=1e-12, gtol=1e-12, max_nfev=max_nfev,
+    )
+    den = _den_from_factors(sol.x[nb:], n)
+    theta = np.concatenate([sol.x[:nb], den[1:]])
+    return theta, sol
+
+
+def _numerator_for(
+    den: np.ndarray, V: np.ndarray, sigma: np.ndarray, w: np.ndarray, n: int
+) -> np.ndarray:
+    """Best numerator (linear LS on the paper's cost) for a fixed denominator."""
+    A = V @ den.astype(complex)
+    M = _stack(w[:, None] * V[:, : n - 1] / A[:, None])
+    b, *_ = np.linalg.lstsq(M, _stack(w * sigma), rcond=None)
+    return b
+
+
+# ----------------------------------------------------------------------------- public API
+
+
+def _format_pole(p: complex) -> str:
+    return f"{p.real:+.4g}{p.imag:+.4g}j rad/s ({abs(p) / (2 * np.pi):.4g} Hz)"
+
+
+def fit_rational(
+    f_hz: Sequence[float] | np.ndarray,
+    sigma: Sequence[complex] | np.ndarray,
+    order: int,
+    *,
+    weights: Sequence[float] | np.ndarray | None = None,
+    band_hz: tuple[float, float] | None = None,
+    scale_rad_s: float | None = None,
+    sk_iterations: int = 8,
+    method: str = "lm",
+    max_nfev: int | None = None,
+    require_stable: bool = True,
+    stabilise: bool = True,
+    stabilise_rtol: float = 0.1,
+) -> RationalFit:
+    """Fit ``P(s) = (b_n s^n + ... + b_2 s^2) / (s^n + ... + a_0)`` to FRF data.
+
+    Parameters
+    ----------
+    f_hz : array_like, shape (N,)
+        Frequency lines [Hz], strictly positive.
+    sigma : array_like of complex, shape (N,)
+        Measured FRF ``sigma(j 2 pi f)`` on those lines (e.g. m/s^2 per m).
+    order : int
+        Degree ``n >= 2`` of numerator and denominator (paper: 5 translation, 4 rotation).
+    weights : array_like, shape (N,), optional
+        Positive per-line weights ``w_k`` on the residual, e.g. ``1 / std(sigma_k)``; the cost is
+        ``sum |w_k (sigma_k - P_k)|^2``.  Default: all ones (the paper's eq. 2).
+    band_hz : (float, float), optional
+        Fit only lines with ``low <= f <= high`` [Hz].
+    scale_rad_s : float, optional
+        Frequency scale ``w_n`` [rad/s]; default the geometric mean of ``2 pi f`` on the lines.
+    sk_iterations : int
+        Maximum Sanathanan-Koerner iterations after the Levy start (stops early when the
+        parameters settle).
+    method : {"lm", "trf"}
+        ``scipy.optimize.least_squares`` method for the final nonlinear step.
+    max_nfev : int, optional
+        Evaluation budget of that step (scipy's default when None).
+    require_stable : bool
+        If True (default) an unstable final model raises :class:`UnstableFitError`; if False it
+        is returned with ``stable=False`` and the caller must check.
+    stabilise : bool
+        If the fit is unstable, try a stability-constrained restart from the reflected poles
+        (of the nonlinear and of the SK result) before giving up.
+    stabilise_rtol : float
+        The restart is accepted when its weighted relative error is at most
+        ``(1 + stabilise_rtol)`` times that of the unstable fit (or below 1e-10).
+
+    Returns
+    -------
+    RationalFit
+
+    Raises
+    ------
+    ValueError
+        Bad arguments (the message names the argument).
+    UnstableFitError
+        ``require_stable`` and the final model has a pole with ``Re >= 0``.
+    """
+    f, sig, w, n = _validate(f_hz, sigma, order, weights, band_hz)
+    if isinstance(sk_iterations, bool) or int(sk_iterations) != sk_iterations or sk_iterations < 0:
+        raise ValueError(f"sk_iterations must be a non-negative integer, got {sk_iterations!r}")
+    if method not in ("lm", "trf"):
+        raise ValueError(f"method must be 'lm' or 'trf', got {method!r}")
+    if not (np.isfinite(stabilise_rtol) and stabilise_rtol >= 0.0):
+        raise ValueError(f"stabilise_rtol must be >= 0, got {stabilise_rtol!r}")
+    omega = 2.0 * np.pi * f
+    if scale_rad_s is None:
+        wn = float(np.exp(np.mean(np.log(omega))))
+    else:
+        wn = float(scale_rad_s)
+        if not (np.isfinite(wn) and wn > 0.0):
+            raise ValueError(
+                f"scale_rad_s must be a positive finite number [rad/s], got {scale_rad_s!r}"
+            )
+    p = 1j * omega / wn
+    V = _powers(p, n)
+    n_par = 2 * n - 1
+
+    # 2. Levy start, 3. SK refinement.
+    theta, levy_cond = _linear_step(V, sig, w, n, None)
+    n_sk = 0
+    for _ in range(int(sk_iterations)):
+        A_prev = V @ _split(theta, n)[1].astype(complex)
+        if not np.all(np.isfinite(A_prev)) or np.any(A_prev == 0.0):
+            break
+        new, _ = _linear_step(V, sig, w, n, A_prev)
+        n_sk += 1
+        change = np.linalg.norm(new - theta) / max(np.linalg.norm(new), 1e-300)
+        theta = new
+        if change < 1e-12:
+            break
+    theta_sk = theta
+
+    # 4. Nonlinear least squares on the paper's cost.
+    sol = _nonlinear_ls(theta_sk, V, sig, w, n, method, max_nfev)
+    theta = sol.x
+    if not np.all(np.isfinite(theta)):
+        raise RuntimeError(f"order-{n} fit: nonlinear least squares diverged ({sol.message})")
+    notes: list[str] = []
+    stabilised = False
+    den = _split(theta, n)[1]
+    if stabilise and np.any(np.roots(den).real >= 0.0):
+        sw = np.sqrt(np.sum(np.abs(w * sig) ** 2))
+        err_unstable = np.sqrt(2.0 * sol.cost) / sw
+        best = None
+        for label, start in (("nonlinear", theta), ("SK", theta_sk)):
+            roots = _reflect(np.roots(_split(start, n)[1]))
+            den0 = np.real(np.poly(roots))
+            b0 = _numerator_for(den0, V, sig, w, n)
+            try:
+                th, sol_st = _stable_ls(b0, _factor_params(roots), V, p, sig, w, n, max_nfev)
+            except (ValueError, np.linalg.LinAlgError, FloatingPointError) as exc:
+                notes.append(f"stabilised restart from the {label} poles failed: {exc}")
+                continue
+            err = np.sqrt(2.0 * sol_st.cost) / sw
+            if not (np.isfinite(err) and np.all(np.isfinite(th))):
+                notes.append(f"stabilised restart from the {label} poles diverged")
+                continue
+            if np.all(np.roots(_split(th, n)[1]).real < 0.0):
+                if best is None or err < best[0]:
+                    best = (err, th, sol_st, label)
+        if best is None:
+            notes.append("stabilised restarts gave no stable model")
+        elif best[0] <= (1.0 + stabilise_rtol) * err_unstable or best[0] <= _EXACT_FIT_FLOOR:
+            notes.append(
+                f"unstable fit (weighted rel. error {err_unstable:.3e}) replaced by a stable "
+                f"restart from the reflected {best[3]} poles (error {best[0]:.3e})"
+            )
+            theta, sol, stabilised = best[1], best[2], True
+        else:
+            notes.append(
+                f"best stable restart (from the reflected {best[3]} poles) has weighted rel. "
+                f"error {best[0]:.3e} against {err_unstable:.3e} unstable: not accepted"
+            )
+
+    # 5. Report.
+    res, J = _residual_and_jacobian(theta, V, sig, w, n)
+    num_p, den_p = _split(theta, n)
+    P = (V @ num_p.astype(complex)) / (V @ den_p.astype(complex))
+    err = np.abs(sig - P)
+    fit_error = float(np.sqrt(np.sum(err**2) / np.sum(np.abs(sig) ** 2)))
+    with np.errstate(divide="ignore", invalid="ignore"):
+        line_error = np.where(np.abs(sig) > 0.0, err / np.abs(sig), np.inf)
+    powers = wn ** np.arange(0, n + 1)  # coefficient of s^i = (scaled coefficient) * wn^(n-i)
+    numerator = num_p * powers
+    denominator = den_p * powers
+    poles = np.roots(den_p) * wn
+    zeros = np.roots(num_p) * wn if np.any(num_p != 0.0) else np.array([], dtype=complex)
+    stable = bool(np.all(poles.real < 0.0))
+    fit = RationalFit(
+        order=n,
+        numerator=_readonly(numerator),
+        denominator=_readonly(denominator),
+        poles=_readonly(poles.astype(complex)),
+        zeros=_readonly(np.asarray(zeros, dtype=complex)),
+        fit_error=fit_error,
+        max_error=float(np.max(line_error)),
+        line_error=_readonly(line_error),
+        stable=stable,
+        condition=float(np.linalg.cond(J)),
+        levy_condition=levy_cond,
+        band_hz=(float(f.min()), float(f.max())),
+        n_lines=int(f.size),
+        n_parameters=n_par,
+        scale_rad_s=wn,
+        numerator_scaled=_readonly(num_p),
+        denominator_scaled=_readonly(den_p),
+        weighted_cost=float(np.sum(res**2)),
+        sk_iterations=n_sk,
+        lm_iterations=int(sol.njev) if sol.njev is not None else int(sol.nfev),
+        lm_nfev=int(sol.nfev),
+        converged=bool(sol.status > 0),
+        stabilised=stabilised,
+        notes=tuple(notes),
+    )
+    if require_stable and not stable:
+        bad = fit.unstable_poles
+        msg = (
+            f"fitted order-{n} model is unstable: {bad.size} pole(s) with Re >= 0: "
+            + ", ".join(_format_pole(q) for q in bad)
+            + f" (fit error {fit_error:.3e})"
+        )
+        if notes:
+            msg += "; " + "; ".join(notes)
+        raise UnstableFitError(fit, msg)
+    return fit
+
+
+def order_table(
+    f_hz: Sequence[float] | np.ndarray,
+    sigma: Sequence[complex] | np.ndarray,
+    orders: Iterable[int] = range(2, 9),
+    **fit_kwargs,
+) -> list[OrderRow]:
+    """Fit every order in ``orders`` and tabulate the result (for order selection).
+
+    Parameters
+    ----------
+    f_hz, sigma
+        As for :func:`fit_rational` (frequencies in Hz).
+    orders : iterable of int
+        Orders to try, each >= 2.
+    **fit_kwargs
+        Passed to :func:`fit_rational`; ``require_stable`` is forced to False so that unstable
+        orders appear in the table (column ``stable``) instead of aborting it.
+
+    Returns
+    -------
+    list of OrderRow
+        One row per order, in the given order.
+    """
+    orders = list(orders)
+    if not orders:
+        raise ValueError("orders is empty")
+    for o in orders:  # validate everything before the (slower) fits
+        _validate(f_hz, sigma, o, fit_kwargs.get("weights"), fit_kwargs.get("band_hz"))
+    fit_kwargs = {**fit_kwargs, "require_stable": False}
+    rows = []
+    for o in orders:
+        fit = fit_rational(f_hz, sigma, o, **fit_kwargs)
+        rows.append(
+            OrderRow(
+                order=fit.order, n_parameters=fit.n_parameters, fit_error=fit.fit_error,
+                max_error=fit.max_error, stable=fit.stable, condition=fit.condition, fit=fit,
+            )
+        )
+    return rows
+
+
+def format_order_table(rows: Sequence[OrderRow], markdown: bool = True) -> str:
+    """Render :func:`order_table` rows as a Markdown (default) or plain-text table."""
+    head = ["order", "n_par", "fit error", "max line error", "stable", "cond(J)"]
+    body = [
+        [
+            str(r.order), str(r.n_parameters), f"{r.fit_error:.3e}", f"{r.max_error:.3e}",
+            ("yes" if r.stable else "NO") + (" (stabilised)" if r.fit.stabilised else ""),
+            f"{r.condition:.2e}",
+        ]
+        for r in rows
+    ]
+    widths = [max([len(h)] + [len(b[i]) for b in body]) for i, h in enumerate(head)]
+    if markdown:
+        def line(cells):
+            return "| " + " | ".join(c.rjust(wd) for c, wd in zip(cells, widths)) + " |"
+
+        sep = "|" + "|".join("-" * (wd + 1) + ":" for wd in widths) + "|"
+        return "\n".join([line(head), sep, *(line(b) for b in body)])
+    return "\n".join(
+        "  ".join(c.rjust(wd) for c, wd in zip(cells, widths)) for cells in [head, *body]
+    )

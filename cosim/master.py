@@ -1,0 +1,334 @@
+"""The co-simulation master: fixed communication step over FMI 2.0 and 3.0 FMUs on fmpy.
+
+:func:`simulate_system` is the one entry point. Schemes:
+
+``"gauss-seidel"`` (default)
+    Components step one after another in dependency order; each takes its inputs from the
+    outputs its sources have when its turn comes, so a component after its source sees the
+    source's values at the end of the step (t + h), one before it the values at t. The order
+    is topological over the connections; a cycle is broken at a component whose connected
+    outputs do not depend directly on the inputs closing it (the plant: its accelerations do
+    not feed through from the setpoints), so in the boom loop the plant steps with the
+    controller's output at t and the controller then sees the plant's output at t + h.
+``"jacobi"``
+    All inputs are set from the outputs at t, then all components step. This is the scheme of
+    libcosim's fixed-step algorithm and of fmpy's SSP simulator.
+
+Initialization: all components are instantiated with their parameters, enter initialization
+mode, the connections are propagated twice (so values crossing a loop settle), and all exit
+initialization mode. External inputs (arrays or CSV) are interpolated to the communication
+points as fmpy's ``simulate_fmu`` does: linearly for continuous real inputs, held for discrete
+ones, the first and last values held outside the table.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import math
+import sys
+from pathlib import Path
+from typing import Any, Mapping, Sequence
+
+import numpy as np
+from fmpy.util import read_csv
+from tqdm import tqdm
+
+from cosim.component import Component, FMUError
+from cosim.system import Connection, System, SystemDescriptionError, VariableInfo, check_system
+
+SCHEMES = ("gauss-seidel", "jacobi")
+
+
+def stepping_order(system: System, variables: Mapping[str, Mapping[str, VariableInfo]]) -> list[str]:
+    """Component names in Gauss-Seidel order (see the module docstring)."""
+    declared = [c.name for c in system.components]
+    # an edge into component d through input x is "strong" if some output of d feeds through from x
+    strong: dict[str, set[str]] = {n: set() for n in declared}
+    weak: dict[str, set[str]] = {n: set() for n in declared}
+    for conn in system.connections:
+        src, dst, var = conn.source_component, conn.target_component, conn.target_variable
+        if src == dst:
+            continue
+        feeds_through = any(
+            v.causality == "output" and (v.output_dependencies is None or var in v.output_dependencies)
+            for v in variables[dst].values())
+        (strong if feeds_through else weak)[dst].add(src)
+    order: list[str] = []
+    while len(order) < len(declared):
+        remaining = [n for n in declared if n not in order]
+        ready = [n for n in remaining if not (strong[n] - set(order))]
+        if not ready:
+            raise SystemDescriptionError(
+                f"algebraic loop between {', '.join(remaining)}: every one of them has an output that "
+                "feeds through from an input of the loop")
+        fully = [n for n in ready if not ((strong[n] | weak[n]) - set(order))]
+        order.append((fully or ready)[0])
+    return order
+
+
+def _input_actions(comp: Component, driven: list[tuple[str, int, float, float]],
+                   signals: np.ndarray) -> list[tuple[Any, tuple]]:
+    """Raw set calls that feed a component's driven inputs from the signal vector.
+
+    Runs of two or more inputs whose sources sit next to each other in the signal vector, with
+    no conversion, are set straight from it; the rest are gathered (and converted) into one
+    buffer first. Each action is ``(function, args)`` returning an FMI status."""
+    if not driven:
+        return []
+    driven = sorted(driven, key=lambda d: d[1])
+    runs: list[list[tuple[str, int, float, float]]] = []
+    for d in driven:
+        plain = d[2] == 1.0 and d[3] == 0.0
+        if runs and plain and runs[-1][-1][1] == d[1] - 1 and runs[-1][-1][2:] == (1.0, 0.0):
+            runs[-1].append(d)
+        else:
+            runs.append([d])
+    actions, rest = [], []
+    for run in runs:
+        if len(run) >= 2:
+            port = comp.real_port([d[0] for d in run], signals[run[0][1]: run[0][1] + len(run)])
+            actions.append((port._put, port.args))
+        else:
+            rest.extend(run)
+    if rest:
+        port = comp.real_port([d[0] for d in rest])
+        index = np.array([d[1] for d in rest], dtype=np.intp)
+        factor = np.array([d[2] for d in rest])
+        offset = np.array([d[3] for d in rest])
+        buffer = port.values
+
+        def gather() -> int:
+            buffer[:] = signals[index] * factor + offset
+            return 0
+
+        actions.append((gather, ()))
+        actions.append((port._put, port.args))
+    return actions
+
+
+def _fail(plan, args, components, steps, status: int, t: float) -> None:
+    """Raise FMUError naming the component whose call in ``plan`` returned ``status``."""
+    for (fn, a), owner in plan:
+        if a is args:
+            what = "doStep" if (fn, a) == steps[owner] else "set/get of connected variables"
+            components[owner]._raise_status(what, status, f" at t = {t:.9g} s")
+    raise FMUError(f"an FMI call returned status {status} at t = {t:.9g} s")
+
+
+def _input_table(inputs: Any, targets: Mapping[str, VariableInfo], times: np.ndarray) -> tuple[list[str], np.ndarray]:
+    """External inputs interpolated to ``times``: (names "Comp.var", array times x names)."""
+    if inputs is None:
+        return [], np.empty((times.size, 0))
+    if isinstance(inputs, (str, Path)):
+        path = Path(inputs)
+        if not path.is_file():
+            raise FileNotFoundError(f"input file {path} does not exist")
+        try:
+            inputs = read_csv(str(path))
+        except Exception as exc:
+            raise ValueError(f"input file {path} is not a CSV with a time column: {exc}") from exc
+    if isinstance(inputs, np.ndarray) and inputs.dtype.names:
+        time_field = inputs.dtype.names[0]  # fmpy's convention: the first field is the time
+        table_t = np.asarray(inputs[time_field], dtype=float)
+        columns = {n: np.asarray(inputs[n], dtype=float) for n in inputs.dtype.names[1:]}
+    elif isinstance(inputs, Mapping):
+        if "time" not in inputs:
+            raise ValueError("external inputs given as a mapping need a 'time' entry")
+        table_t = np.asarray(inputs["time"], dtype=float)
+        columns = {n: np.asarray(v, dtype=float) for n, v in inputs.items() if n != "time"}
+    else:
+        raise TypeError("inputs must be a structured array, a mapping of arrays or a CSV path")
+    if table_t.ndim != 1 or table_t.size < 1 or np.any(np.diff(table_t) < 0):
+        raise ValueError("the input time column must be non-decreasing")
+    names = list(columns)
+    values = np.empty((times.size, len(names)))
+    for j, name in enumerate(names):
+        if name not in targets:
+            raise SystemDescriptionError(f"external input {name!r}: no such input ('Component.variable')")
+        column = columns[name]
+        if column.shape != table_t.shape or not np.all(np.isfinite(column)):
+            raise ValueError(f"external input {name!r} must be finite and as long as the time column")
+        if targets[name].variability == "continuous":
+            values[:, j] = np.interp(times, table_t, column)
+        else:  # zero-order hold: the last sample at or before t
+            index = np.clip(np.searchsorted(table_t, times, side="right") - 1, 0, table_t.size - 1)
+            values[:, j] = column[index]
+    return names, values
+
+
+def simulate_system(system: System, stop_time: float | None = None, step_size: float | None = None, *,
+                    start_time: float = 0.0, scheme: str = "gauss-seidel", outputs: Sequence[str] | None = None,
+                    output_interval: float | None = None, inputs: Any = None,
+                    parameters: Mapping[str, Any] | None = None, progress: bool | None = None,
+                    logging_on: bool = False) -> np.ndarray:
+    """Run a system at a fixed communication step.
+
+    Parameters
+    ----------
+    system : the components and connections (:class:`cosim.system.System`)
+    stop_time, step_size : [s]; default the system's own
+    start_time : [s]
+    scheme : ``"gauss-seidel"`` or ``"jacobi"`` (module docstring)
+    outputs : ``Component.variable`` names to record (default: every output of every component)
+    output_interval : recording interval [s], a multiple of the step (default: every step)
+    inputs : external inputs: a structured array whose first field is the time (fmpy's
+        convention), a mapping with a ``time`` entry, or a CSV path; columns ``Component.variable``
+        drive inputs that no connection drives
+    parameters : ``Component.variable`` values overriding the system's
+    progress : show a progress bar (default: only on a terminal)
+
+    Returns
+    -------
+    structured numpy array with ``time`` and one field per recorded variable
+
+    Raises
+    ------
+    SystemDescriptionError, FMUError, FileNotFoundError, ValueError
+        with messages naming the component, variable or file
+    """
+    if scheme not in SCHEMES:
+        raise ValueError(f"scheme must be one of {SCHEMES}, not {scheme!r}")
+    if parameters:
+        system = system.with_parameters(parameters)
+    stop_time = system.stop_time if stop_time is None else stop_time
+    step_size = system.step_size if step_size is None else step_size
+    if stop_time is None or step_size is None:
+        raise ValueError("give stop_time and step_size (the system defines no defaults)")
+    if not (step_size > 0 and math.isfinite(step_size)):
+        raise ValueError(f"step_size = {step_size!r} s must be a finite number > 0")
+    n_steps = int(round((stop_time - start_time) / step_size))
+    if n_steps < 1 or abs(start_time + n_steps * step_size - stop_time) > 1e-9 * max(1.0, abs(stop_time)):
+        raise ValueError(f"stop_time - start_time = {stop_time - start_time:g} s is not a positive multiple of "
+                         f"step_size = {step_size:g} s")
+    every = 1 if output_interval is None else int(round(output_interval / step_size))
+    if every < 1 or abs(every * step_size - (output_interval or step_size)) > 1e-9 * step_size:
+        raise ValueError(f"output_interval = {output_interval!r} s must be a multiple of step_size = {step_size!r} s")
+
+    variables = check_system(system)
+    order = stepping_order(system, variables) if scheme == "gauss-seidel" else [c.name for c in system.components]
+    all_vars = {f"{c}.{v}": info for c, vs in variables.items() for v, info in vs.items()}
+    if outputs is None:
+        outputs = [f"{c.name}.{v}" for c in system.components for v, info in variables[c.name].items()
+                   if info.causality == "output" and info.type in ("Real", "Float64")]
+    for name in outputs:
+        if name not in all_vars or all_vars[name].type not in ("Real", "Float64"):
+            raise SystemDescriptionError(f"cannot record {name!r}: no real variable of that name")
+    times = start_time + step_size * np.arange(n_steps + 1)
+    input_targets = {n: v for n, v in all_vars.items() if v.causality == "input"}
+    external_names, external_values = _input_table(inputs, input_targets, times)
+    driven = {c.target for c in system.connections}
+    clash = driven.intersection(external_names)
+    if clash:
+        raise SystemDescriptionError(f"input(s) {sorted(clash)} are driven by a connection and by external inputs")
+
+    # signal vector: per component, the outputs it shares or records (contiguous), then externals
+    reads: dict[str, list[str]] = {c.name: [] for c in system.components}
+    for name in [c.source for c in system.connections] + list(outputs):
+        comp, var = name.split(".", 1)
+        if var not in reads[comp]:
+            reads[comp].append(var)
+    slot: dict[str, int] = {}
+    for comp in order:
+        for var in reads[comp]:
+            slot[f"{comp}.{var}"] = len(slot)
+    external_offset = len(slot)
+    for j, name in enumerate(external_names):
+        slot[f"external:{name}"] = external_offset + j
+    signals = np.zeros(len(slot))
+
+    sources: dict[str, list[tuple[str, int, float, float]]] = {c.name: [] for c in system.components}
+    for conn in system.connections:
+        sources[conn.target_component].append((conn.target_variable, slot[conn.source], conn.factor, conn.offset))
+    for name in external_names:
+        comp, var = name.split(".", 1)
+        sources[comp].append((var, slot[f"external:{name}"], 1.0, 0.0))
+
+    components: dict[str, Component] = {}
+    t_arg, h_arg = ctypes.c_double(start_time), ctypes.c_double(step_size)
+    try:
+        for spec in system.components:
+            components[spec.name] = Component(spec.fmu, spec.name, logging_on=logging_on)
+        pushes: dict[str, list[tuple[Any, tuple]]] = {}
+        steps: dict[str, tuple[Any, tuple]] = {}
+        pulls: dict[str, list[tuple[Any, tuple]]] = {}
+        for name in order:
+            comp = components[name]
+            pushes[name] = _input_actions(comp, sources[name], signals)
+            steps[name] = comp.raw_step(t_arg, h_arg)
+            if reads[name]:
+                first = slot[f"{name}.{reads[name][0]}"]
+                port = comp.real_port(reads[name], signals[first: first + len(reads[name])])
+                pulls[name] = [(port._get, port.args)]
+            else:
+                pulls[name] = []
+        if scheme == "gauss-seidel":
+            plan = [(a, name) for name in order for a in (*pushes[name], steps[name], *pulls[name])]
+        else:
+            plan = ([(a, n) for n in order for a in pushes[n]] + [(steps[n], n) for n in order]
+                    + [(a, n) for n in order for a in pulls[n]])
+        actions = [a for a, _ in plan]
+
+        def run(selection) -> None:
+            for fn, args in selection:
+                status = fn(*args)
+                if status > 1:
+                    _fail(plan, args, components, steps, status, t_arg.value)
+
+        # initialization
+        if external_names:
+            signals[external_offset:] = external_values[0]
+        for spec in system.components:
+            components[spec.name].set_values(spec.parameters)
+            components[spec.name].enter_initialization(start_time, stop_time)
+        for _ in range(2):
+            run([a for n in order for a in (*pushes[n], *pulls[n])])
+        for name in order:
+            components[name].exit_initialization()
+        run([a for n in order for a in pulls[n]])
+
+        record_index = np.array([slot[n] for n in outputs], dtype=np.intp)
+        result = np.empty((n_steps // every + 1, len(outputs)))
+        result[0] = signals[record_index]
+        bar = tqdm(total=n_steps, unit="step", disable=(None if progress is None else not progress),
+                   file=sys.stderr, mininterval=0.5)
+        update = max(1, n_steps // 200)
+        row = 1
+        step_times = times.tolist()
+        for k in range(n_steps):
+            t_arg.value = step_times[k]
+            if external_names:
+                signals[external_offset:] = external_values[k]
+            for fn, args in actions:
+                status = fn(*args)
+                if status > 1:
+                    _fail(plan, args, components, steps, status, t_arg.value)
+            if (k + 1) % every == 0:
+                result[row] = signals[record_index]
+                row += 1
+                if (k + 1) % update == 0:
+                    bar.update(update)
+        bar.close()
+        for name in order:
+            components[name].terminate()
+    finally:
+        for comp in components.values():
+            comp.close()
+    out = np.empty(result.shape[0], dtype=[("time", float)] + [(n, float) for n in outputs])
+    out["time"] = times[::every][: result.shape[0]]
+    for j, name in enumerate(outputs):
+        out[name] = result[:, j]
+    return out
+
+
+def write_result_csv(path: str | Path, result: np.ndarray) -> Path:
+    """Write a result as CSV (fmpy's format) atomically: a failed run leaves no partial file."""
+    from fmpy.util import write_csv
+
+    path = Path(path)
+    partial = path.with_name(path.name + ".part")
+    write_csv(str(partial), result)
+    partial.replace(path)
+    return path
+
+
+__all__ = ["SCHEMES", "simulate_system", "stepping_order", "write_result_csv", "Connection", "FMUError"]

@@ -1,0 +1,181 @@
+"""A co-simulation system: components (FMUs with parameter values) and connections.
+
+One :class:`System` is what the master runs and what the SSP writer writes; it is built in
+Python (:func:`boom_suspension`) or read from an SSP file (:func:`cosim.ssp.read_ssp`).
+:func:`check_system` validates it against the FMUs' model descriptions before anything runs,
+with messages naming the culprit.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Mapping
+
+import fmpy
+
+
+class SystemDescriptionError(ValueError):
+    """A system description is inconsistent; the message names the component, variable or file."""
+
+
+@dataclass(frozen=True)
+class ComponentSpec:
+    """One FMU in a system: its instance name, file and parameter values."""
+
+    name: str
+    fmu: Path
+    parameters: Mapping[str, Any] = field(default_factory=dict)
+
+
+@dataclass(frozen=True)
+class Connection:
+    """``target = factor * source + offset``; names are ``Component.variable``."""
+
+    source: str
+    target: str
+    factor: float = 1.0
+    offset: float = 0.0
+
+    def __post_init__(self) -> None:
+        for name in (self.source, self.target):
+            if "." not in name:
+                raise SystemDescriptionError(f"connection end {name!r} must be 'Component.variable'")
+
+    @property
+    def source_component(self) -> str:
+        return self.source.split(".", 1)[0]
+
+    @property
+    def source_variable(self) -> str:
+        return self.source.split(".", 1)[1]
+
+    @property
+    def target_component(self) -> str:
+        return self.target.split(".", 1)[0]
+
+    @property
+    def target_variable(self) -> str:
+        return self.target.split(".", 1)[1]
+
+
+@dataclass(frozen=True)
+class System:
+    name: str
+    components: tuple[ComponentSpec, ...]
+    connections: tuple[Connection, ...]
+    step_size: float | None = None  # default communication step [s]
+    stop_time: float | None = None  # default stop time [s]
+
+    def component(self, name: str) -> ComponentSpec:
+        for c in self.components:
+            if c.name == name:
+                return c
+        raise SystemDescriptionError(f"system {self.name!r} has no component {name!r} "
+                          f"(components: {', '.join(c.name for c in self.components)})")
+
+    def with_parameters(self, values: Mapping[str, Any]) -> "System":
+        """A copy with ``Component.parameter`` values set (unknown components raise)."""
+        updated = {c.name: dict(c.parameters) for c in self.components}
+        for key, value in values.items():
+            if "." not in key:
+                raise SystemDescriptionError(f"parameter {key!r} must be given as 'Component.variable'")
+            comp, var = key.split(".", 1)
+            self.component(comp)
+            updated[comp][var] = value
+        return System(self.name, tuple(ComponentSpec(c.name, c.fmu, updated[c.name]) for c in self.components),
+                      self.connections, self.step_size, self.stop_time)
+
+    def with_component(self, spec: ComponentSpec, rename: Mapping[str, str] | None = None) -> "System":
+        """Replace the component of the same name by ``spec``; ``rename`` maps this system's
+        variable names of that component to the new FMU's names (e.g. a foreign tractor)."""
+        rename = rename or {}
+        self.component(spec.name)
+        comps = tuple(spec if c.name == spec.name else c for c in self.components)
+
+        def end(name: str) -> str:
+            comp, var = name.split(".", 1)
+            return f"{comp}.{rename.get(var, var)}" if comp == spec.name else name
+
+        conns = tuple(Connection(end(c.source), end(c.target), c.factor, c.offset) for c in self.connections)
+        return System(self.name, comps, conns, self.step_size, self.stop_time)
+
+
+@dataclass(frozen=True)
+class VariableInfo:
+    name: str
+    causality: str
+    variability: str
+    type: str
+    unit: str | None
+    value_reference: int
+    output_dependencies: tuple[str, ...] | None  # for outputs: inputs it depends on directly (None: all)
+
+
+def model_variables(fmu: Path) -> dict[str, VariableInfo]:
+    """The variables of an FMU by name, read from its modelDescription.xml."""
+    if not Path(fmu).is_file():
+        raise SystemDescriptionError(f"FMU file {fmu} does not exist")
+    try:
+        md = fmpy.read_model_description(str(fmu), validate=False)
+    except Exception as exc:  # broken zip or XML
+        raise SystemDescriptionError(f"cannot read the model description of {fmu}: {exc}") from exc
+    deps: dict[str, tuple[str, ...] | None] = {}
+    for unknown in md.outputs:
+        d = unknown.dependencies
+        deps[unknown.variable.name] = None if d is None else tuple(v.name for v in d)
+    out = {}
+    for v in md.modelVariables:
+        unit = v.unit or (v.declaredType.unit if v.declaredType is not None else None)
+        out[v.name] = VariableInfo(v.name, v.causality, v.variability, v.type, unit, v.valueReference,
+                                   deps.get(v.name))
+    return out
+
+
+def check_system(system: System) -> dict[str, dict[str, VariableInfo]]:
+    """Validate components, parameters and connections; returns each component's variables.
+
+    Raises
+    ------
+    SystemDescriptionError
+        for a missing FMU file, duplicate component, unknown component or variable, a
+        connection into a non-input or from a non-output, an input driven twice, or a unit
+        mismatch (the units must be equal unless the connection converts with factor/offset).
+    """
+    names = [c.name for c in system.components]
+    duplicates = {n for n in names if names.count(n) > 1}
+    if duplicates:
+        raise SystemDescriptionError(f"system {system.name!r}: duplicate component names {sorted(duplicates)}")
+    variables = {c.name: model_variables(c.fmu) for c in system.components}
+    for c in system.components:
+        for p in c.parameters:
+            if p not in variables[c.name]:
+                raise SystemDescriptionError(f"component {c.name} ({Path(c.fmu).name}) has no variable {p!r} to set")
+    driven: dict[str, str] = {}
+    for conn in system.connections:
+        ends = []
+        for role, comp, var in (("source", conn.source_component, conn.source_variable),
+                                ("target", conn.target_component, conn.target_variable)):
+            if comp not in variables:
+                raise SystemDescriptionError(f"connection {conn.source} -> {conn.target}: unknown component {comp!r}")
+            if var not in variables[comp]:
+                raise SystemDescriptionError(f"connection {conn.source} -> {conn.target}: component {comp} "
+                                  f"({Path(system.component(comp).fmu).name}) has no variable {var!r}")
+            ends.append(variables[comp][var])
+        source, target = ends
+        if source.causality != "output":
+            raise SystemDescriptionError(f"connection {conn.source} -> {conn.target}: {conn.source} is not an output")
+        if target.causality != "input":
+            raise SystemDescriptionError(f"connection {conn.source} -> {conn.target}: {conn.target} is not an input")
+        if conn.target in driven:
+            raise SystemDescriptionError(f"input {conn.target} is driven twice: by {driven[conn.target]} and {conn.source}")
+        driven[conn.target] = conn.source
+        converted = conn.factor != 1.0 or conn.offset != 0.0
+        if (source.unit or "1") != (target.unit or "1") and not converted:
+            raise SystemDescriptionError(f"connection {conn.source} -> {conn.target}: unit mismatch, "
+                              f"{source.unit or 'no unit'} into {target.unit or 'no unit'} "
+                              "(give a linear transformation to convert)")
+        if source.type not in ("Real", "Float64") or target.type not in ("Real", "Float64"):
+            raise SystemDescriptionError(f"connection {conn.source} -> {conn.target}: only real variables can be "
+                              f"connected ({source.type} -> {target.type})")
+    return variables

@@ -1,0 +1,71 @@
+/* BoomController equations: x[k+1] = A x[k] + B y[k], u[k] = C x[k] + D y[k], clamped. */
+#include <string.h>
+
+#include "fmu_core.h"
+
+enum { NX = MODEL_DIM_n_x, NY = MODEL_DIM_n_y, NU = MODEL_DIM_n_u };
+
+static void measured(const ModelVariables *p, double y[NY]) {
+    y[0] = p->a_left;
+    y[1] = p->a_right;
+}
+
+/* u = clamp(C x + D y) */
+static void output_equation(const ModelVariables *p, const double x[NX], const double y[NY], double u[NU]) {
+    for (int i = 0; i < NU; i++) {
+        double s = 0.0;
+        for (int j = 0; j < NX; j++) s += p->C[i * NX + j] * x[j];
+        for (int j = 0; j < NY; j++) s += p->D[i * NY + j] * y[j];
+        u[i] = s > p->u_max ? p->u_max : (s < -p->u_max ? -p->u_max : s);
+    }
+}
+
+static void sample(Instance *inst) {
+    const ModelVariables *p = &inst->d.v;
+    ModelState *s = &inst->d.s;
+    if (!p->enabled) {
+        memset(s, 0, sizeof(*s));
+        return;
+    }
+    double y[NY], next[NX];
+    measured(p, y);
+    output_equation(p, s->x, y, s->u_held);
+    for (int i = 0; i < NX; i++) {
+        double v = 0.0;
+        for (int j = 0; j < NX; j++) v += p->A[i * NX + j] * s->x[j];
+        for (int j = 0; j < NY; j++) v += p->B[i * NY + j] * y[j];
+        next[i] = v;
+    }
+    memcpy(s->x, next, sizeof(next));
+}
+
+static void outputs(Instance *inst) {
+    ModelVariables *p = &inst->d.v;
+    const ModelState *s = &inst->d.s;
+    double u[NU] = {0.0, 0.0};
+    if (p->enabled) {
+        if (fmu_sample_due(inst)) { /* at a sample instant u[k] uses the input y[k] just set */
+            double y[NY];
+            measured(p, y);
+            output_equation(p, s->x, y, u);
+        } else {
+            memcpy(u, s->u_held, sizeof(u));
+        }
+    }
+    p->u_left = u[0];
+    p->u_right = u[1];
+}
+
+static double sample_period(const Instance *inst) { return inst->d.v.Ts; }
+
+static FmuStatus initialize(Instance *inst) {
+    memset(&inst->d.s, 0, sizeof(inst->d.s));
+    return FMU_OK;
+}
+
+const ModelHooks model_hooks = {
+    .initialize = initialize,
+    .sample_period = sample_period,
+    .sample = sample,
+    .outputs = outputs,
+};

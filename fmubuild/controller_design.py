@@ -1,0 +1,147 @@
+"""The controller design file: what the design pipeline writes and ``build_fmu.py --controller`` reads.
+
+JSON with::
+
+    {"format": "sprayboom-controller-design", "version": 1,
+     "Ts": 0.001,                                   sample period [s]
+     "inputs": ["a_left", "a_right"], "outputs": ["u_left", "u_right"],
+     "A": [[...]], "B": [[...]], "C": [[...]], "D": [[...]],   x[k+1] = A x + B y, u = C x + D y
+     "provenance": {...}}                           free: how the design was made
+
+Reading validates every field and raises :class:`DesignError` naming the file and the field.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Mapping
+
+import numpy as np
+
+from fmubuild.variables import fmu_src_dir
+
+FORMAT = "sprayboom-controller-design"
+VERSION = 1
+INPUTS = ("a_left", "a_right")
+OUTPUTS = ("u_left", "u_right")
+MAX_STATES = 64
+
+
+class DesignError(ValueError):
+    """A design file is malformed; the message names the file and the field."""
+
+
+@dataclass(frozen=True)
+class ControllerDesign:
+    Ts: float
+    A: np.ndarray
+    B: np.ndarray
+    C: np.ndarray
+    D: np.ndarray
+    provenance: Mapping[str, Any] = field(default_factory=dict)
+    path: Path | None = None
+
+    @property
+    def n_states(self) -> int:
+        return self.A.shape[0]
+
+    def to_document(self) -> dict[str, Any]:
+        return {"format": FORMAT, "version": VERSION, "Ts": self.Ts, "inputs": list(INPUTS),
+                "outputs": list(OUTPUTS), "A": self.A.tolist(), "B": self.B.tolist(), "C": self.C.tolist(),
+                "D": self.D.tolist(), "provenance": dict(self.provenance)}
+
+
+def default_design_path() -> Path:
+    """The committed design the build uses without ``--controller``."""
+    return fmu_src_dir() / "BoomController" / "default_design.json"
+
+
+def _matrix(where: str, doc: Mapping[str, Any], name: str, shape: tuple[int | None, int | None]) -> np.ndarray:
+    if name not in doc:
+        raise DesignError(f"{where}: field {name!r} is missing")
+    value = doc[name]
+    if not isinstance(value, list) or not value or not all(isinstance(row, list) for row in value):
+        raise DesignError(f"{where}: field {name!r} must be a non-empty list of rows")
+    if len({len(row) for row in value}) != 1:
+        raise DesignError(f"{where}: field {name!r} has rows of different lengths")
+    for row in value:
+        for x in row:
+            if isinstance(x, bool) or not isinstance(x, (int, float)) or not math.isfinite(x):
+                raise DesignError(f"{where}: field {name!r} holds {x!r}, not a finite number")
+    array = np.array(value, dtype=float)
+    for axis, expected in enumerate(shape):
+        if expected is not None and array.shape[axis] != expected:
+            raise DesignError(f"{where}: field {name!r} has shape {array.shape}, expected "
+                              f"{tuple('?' if e is None else e for e in shape)}")
+    return array
+
+
+def parse_design(doc: Any, where: str = "design") -> ControllerDesign:
+    """Validate a design document (the parsed JSON)."""
+    if not isinstance(doc, dict):
+        raise DesignError(f"{where}: the design must be a JSON object")
+    if doc.get("format") != FORMAT:
+        raise DesignError(f"{where}: field 'format' must be {FORMAT!r}, not {doc.get('format')!r}")
+    if doc.get("version") != VERSION:
+        raise DesignError(f"{where}: field 'version' must be {VERSION}, not {doc.get('version')!r}")
+    ts = doc.get("Ts")
+    if isinstance(ts, bool) or not isinstance(ts, (int, float)) or not math.isfinite(ts) or ts <= 0:
+        raise DesignError(f"{where}: field 'Ts' must be a sample period > 0 s, not {ts!r}")
+    for name, expected in (("inputs", INPUTS), ("outputs", OUTPUTS)):
+        if tuple(doc.get(name, ())) != expected:
+            raise DesignError(f"{where}: field {name!r} must be {list(expected)}, not {doc.get(name)!r}")
+    A = _matrix(where, doc, "A", (None, None))
+    n = A.shape[0]
+    if A.shape != (n, n):
+        raise DesignError(f"{where}: field 'A' must be square, not {A.shape}")
+    if n > MAX_STATES:
+        raise DesignError(f"{where}: field 'A' has {n} states; at most {MAX_STATES} are supported")
+    B = _matrix(where, doc, "B", (n, len(INPUTS)))
+    C = _matrix(where, doc, "C", (len(OUTPUTS), n))
+    D = _matrix(where, doc, "D", (len(OUTPUTS), len(INPUTS)))
+    provenance = doc.get("provenance", {})
+    if not isinstance(provenance, dict):
+        raise DesignError(f"{where}: field 'provenance' must be an object")
+    return ControllerDesign(float(ts), A, B, C, D, provenance)
+
+
+def read_design(path: str | Path) -> ControllerDesign:
+    path = Path(path)
+    try:
+        doc = json.loads(path.read_text(encoding="utf-8"))
+    except OSError as exc:
+        raise DesignError(f"{path}: cannot read the design file: {exc.strerror}") from exc
+    except json.JSONDecodeError as exc:
+        raise DesignError(f"{path}: not valid JSON: {exc}") from exc
+    design = parse_design(doc, str(path))
+    return ControllerDesign(design.Ts, design.A, design.B, design.C, design.D, design.provenance, path)
+
+
+def write_design(path: str | Path, design: ControllerDesign) -> Path:
+    path = Path(path)
+    parse_design(design.to_document(), str(path))  # never write what cannot be read back
+    path.write_text(_dump(design.to_document()), encoding="utf-8")
+    return path
+
+
+def _dump(doc: Mapping[str, Any]) -> str:
+    """JSON with one matrix row per line, so designs diff readably."""
+    lines = []
+    for key, value in doc.items():
+        if key in ("A", "B", "C", "D"):
+            rows = ",\n    ".join(json.dumps(row) for row in value)
+            text = f"[\n    {rows}\n  ]"
+        else:
+            text = json.dumps(value, indent=2).replace("\n", "\n  ")
+        lines.append(f"  {json.dumps(key)}: {text}")
+    return "{\n" + ",\n".join(lines) + "\n}\n"
+
+
+def controller_table_inputs(design: ControllerDesign) -> tuple[dict[str, int], dict[str, Any]]:
+    """Sizes and start values that turn the BoomController table into this design."""
+    sizes = {"n_x": design.n_states, "n_y": len(INPUTS), "n_u": len(OUTPUTS)}
+    starts = {"Ts": design.Ts, **{k: getattr(design, k).ravel().tolist() for k in "ABCD"}}
+    return sizes, starts
