@@ -7,17 +7,25 @@ from pathlib import Path
 import pytest
 
 from fmubuild.build import build_model
+from fmubuild.variables import MODELS
 
 
 @pytest.fixture(scope="session")
 def fmu_dir(tmp_path_factory) -> Path:
+    """All four FMUs (BoomController with the committed default design), FMI 2 and 3."""
     out = tmp_path_factory.mktemp("fmus")
-    for model in ("BoomPlant",):
+    for model in MODELS:
         build_model(model, out)
     return out
 
 
 @pytest.fixture(scope="session")
-def plant_fmu(fmu_dir):
+def fmu(fmu_dir):
+    """Path of an FMU: fmu("Track", 3)."""
+    return lambda model, version=2: fmu_dir / f"fmi{version}" / f"{model}.fmu"
+
+
+@pytest.fixture(scope="session")
+def plant_fmu(fmu):
     """Path of BoomPlant.fmu for FMI version 2 or 3: plant_fmu(2)."""
-    return lambda version: fmu_dir / f"fmi{version}" / "BoomPlant.fmu"
+    return lambda version: fmu("BoomPlant", version)

@@ -38,6 +38,22 @@ static int parse_number(const char *start, const char *end, double *value) {
     return 0;
 }
 
+/* The three fields of a row; on failure a reason naming the column and the text. */
+static bool parse_fields(const char *start, const char *c1, const char *c2, const char *end, double row[3],
+                         char *reason, size_t size) {
+    const char *const names[3] = {"distance", "z_left", "z_right"};
+    const char *const from[3] = {start, c1 + 1, c2 + 1};
+    const char *const to[3] = {c1, c2, end};
+    for (int i = 0; i < 3; i++) {
+        if (parse_number(from[i], to[i], &row[i]) != 0) {
+            snprintf(reason, size, "%s = '%.*s' is not a finite decimal number", names[i],
+                     (int)(to[i] - from[i] > 40 ? 40 : to[i] - from[i]), from[i]);
+            return false;
+        }
+    }
+    return true;
+}
+
 static bool blank(const char *start, const char *end) {
     for (const char *c = start; c < end; c++)
         if (*c != ' ' && *c != '\t') return false;
@@ -96,9 +112,8 @@ static Profile *read_profile(const Instance *inst, const char *path) {
             double row[3];
             if (!c2 || memchr(c2 + 1, ',', (size_t)(end - c2 - 1))) {
                 failure = "expected three comma-separated numbers";
-            } else if (parse_number(cursor, c1, &row[0]) || parse_number(c1 + 1, c2, &row[1]) ||
-                       parse_number(c2 + 1, end, &row[2])) {
-                failure = "a field is not a finite decimal number";
+            } else if (!parse_fields(cursor, c1, c2, end, row, reason, sizeof(reason))) {
+                failure = reason;
             } else if (p->n > 0 && !(row[0] > p->distance[p->n - 1])) {
                 snprintf(reason, sizeof(reason), "distance %.17g does not increase (previous %.17g)", row[0],
                          p->distance[p->n - 1]);
