@@ -21,7 +21,6 @@ from fmpy.fmi1 import FMICallException
 from fmpy.fmi2 import (FMU2Slave, fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE,
                        fmi2CallbackFunctions, fmi2CallbackLoggerTYPE)
 from fmpy.fmi3 import FMU3Slave
-from fmpy.logging import addLoggerProxy
 
 _STATUS = {0: "OK", 1: "Warning", 2: "Discard", 3: "Error", 4: "Fatal", 5: "Pending"}
 
@@ -104,7 +103,6 @@ class Component:
                 self._callbacks.logger = fmi2CallbackLoggerTYPE(self._log2)
                 self._callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(fmpy.calloc)
                 self._callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(fmpy.free)
-                addLoggerProxy(ctypes.byref(self._callbacks))  # formats the FMI 2 printf-style messages
                 self.fmu.instantiate(callbacks=self._callbacks, loggingOn=logging_on)
             elif self.fmi_version == 3:
                 self.fmu = FMU3Slave(**kwargs)
@@ -127,7 +125,11 @@ class Component:
             self._step_refs = [ctypes.byref(x) for x in self._step_flags]
 
     def _log2(self, env, instance_name, status, category, message) -> None:
-        self.log.append(f"[{_STATUS.get(status, status)}] {message.decode(errors='replace')}")
+        # FMI 2 messages are printf formats. fmpy's formatting proxy keeps one logger for the
+        # whole process, which would mix the instances' logs, so none is used: a message that
+        # escapes '%' as '%%' (as ours do) reads right; another FMU's arguments stay unexpanded.
+        text = message.decode(errors="replace").replace("%%", "%")
+        self.log.append(f"[{_STATUS.get(status, status)}] {text}")
 
     def _log3(self, env, status, category, message) -> None:
         self.log.append(f"[{_STATUS.get(status, status)}] {message.decode(errors='replace')}")

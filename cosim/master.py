@@ -106,12 +106,12 @@ def _input_actions(comp: Component, driven: list[tuple[str, int, float, float]],
     return actions
 
 
-def _fail(plan, args, components, steps, status: int, t: float) -> None:
+def _fail(plan, args, components, steps, status: int, t: float, phase: str = "") -> None:
     """Raise FMUError naming the component whose call in ``plan`` returned ``status``."""
     for (fn, a), owner in plan:
         if a is args:
             what = "doStep" if (fn, a) == steps[owner] else "set/get of connected variables"
-            components[owner]._raise_status(what, status, f" at t = {t:.9g} s")
+            components[owner]._raise_status(what, status, phase or f" at t = {t:.9g} s")
     raise FMUError(f"an FMI call returned status {status} at t = {t:.9g} s")
 
 
@@ -169,7 +169,8 @@ def simulate_system(system: System, stop_time: float | None = None, step_size: f
     stop_time, step_size : [s]; default the system's own
     start_time : [s]
     scheme : ``"gauss-seidel"`` or ``"jacobi"`` (module docstring)
-    outputs : ``Component.variable`` names to record (default: every output of every component)
+    outputs : ``Component.variable`` names to record (default: every output of every component);
+        a recorded input shows the value applied during the step that ended at the row's time
     output_interval : recording interval [s], a multiple of the step (default: every step)
     inputs : external inputs: a structured array whose first field is the time (fmpy's
         convention), a mapping with a ``time`` entry, or a CSV path; columns ``Component.variable``
@@ -272,7 +273,7 @@ def simulate_system(system: System, stop_time: float | None = None, step_size: f
             for fn, args in selection:
                 status = fn(*args)
                 if status > 1:
-                    _fail(plan, args, components, steps, status, t_arg.value)
+                    _fail(plan, args, components, steps, status, t_arg.value, " during initialization")
 
         # initialization
         if external_names:
@@ -286,27 +287,28 @@ def simulate_system(system: System, stop_time: float | None = None, step_size: f
             components[name].exit_initialization()
         run([a for n in order for a in pulls[n]])
 
+        # each row keeps the whole (short) signal vector, a plain copy; the columns asked for are
+        # picked once at the end
         record_index = np.array([slot[n] for n in outputs], dtype=np.intp)
-        result = np.empty((n_steps // every + 1, len(outputs)))
-        result[0] = signals[record_index]
+        rows = np.empty((n_steps // every + 1, signals.size))
+        rows[0] = signals
         bar = tqdm(total=n_steps, unit="step", disable=(None if progress is None else not progress),
                    file=sys.stderr, mininterval=0.5)
-        update = max(1, n_steps // 200)
-        row = 1
+        chunk = max(every, (n_steps // 200) // every * every)  # steps between progress updates
         step_times = times.tolist()
-        for k in range(n_steps):
-            t_arg.value = step_times[k]
-            if external_names:
-                signals[external_offset:] = external_values[k]
-            for fn, args in actions:
-                status = fn(*args)
-                if status > 1:
-                    _fail(plan, args, components, steps, status, t_arg.value)
-            if (k + 1) % every == 0:
-                result[row] = signals[record_index]
-                row += 1
-                if (k + 1) % update == 0:
-                    bar.update(update)
+        for first in range(0, n_steps, chunk):
+            for k in range(first, min(first + chunk, n_steps)):
+                t_arg.value = step_times[k]
+                if external_names:
+                    signals[external_offset:] = external_values[k]
+                for fn, args in actions:
+                    status = fn(*args)
+                    if status > 1:
+                        _fail(plan, args, components, steps, status, t_arg.value)
+                if (k + 1) % every == 0:
+                    rows[(k + 1) // every] = signals
+            bar.update(min(first + chunk, n_steps) - first)
+        result = rows[:, record_index]
         bar.close()
         for name in order:
             components[name].terminate()

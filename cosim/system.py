@@ -140,7 +140,7 @@ def check_system(system: System) -> dict[str, dict[str, VariableInfo]]:
     SystemDescriptionError
         for a missing FMU file, duplicate component, unknown component or variable, a
         connection into a non-input or from a non-output, an input driven twice, or a unit
-        mismatch (the units must be equal unless the connection converts with factor/offset).
+        mismatch (declared units must be equal unless the connection converts with factor/offset).
     """
     names = [c.name for c in system.components]
     duplicates = {n for n in names if names.count(n) > 1}
@@ -171,10 +171,11 @@ def check_system(system: System) -> dict[str, dict[str, VariableInfo]]:
             raise SystemDescriptionError(f"input {conn.target} is driven twice: by {driven[conn.target]} and {conn.source}")
         driven[conn.target] = conn.source
         converted = conn.factor != 1.0 or conn.offset != 0.0
-        if (source.unit or "1") != (target.unit or "1") and not converted:
+        # Only two declared, different units are a mismatch: an FMU that declares none cannot be checked.
+        if source.unit and target.unit and source.unit != target.unit and not converted:
             raise SystemDescriptionError(f"connection {conn.source} -> {conn.target}: unit mismatch, "
-                              f"{source.unit or 'no unit'} into {target.unit or 'no unit'} "
-                              "(give a linear transformation to convert)")
+                                         f"{source.unit} into {target.unit} (give a linear transformation "
+                                         "to convert)")
         if source.type not in ("Real", "Float64") or target.type not in ("Real", "Float64"):
             raise SystemDescriptionError(f"connection {conn.source} -> {conn.target}: only real variables can be "
                               f"connected ({source.type} -> {target.type})")

@@ -1,15 +1,63 @@
 """``sprayboom``: the command line.
 
-    sprayboom run --out DIR        the main job (build the FMUs, then the pipeline stages)
+    sprayboom run --out DIR                      the main job
+    sprayboom simulate SYSTEM.ssp --stop-time T --step-size H --output result.csv
+                      [--set Component.variable=value ...] [--input file.csv]
 """
 
 from __future__ import annotations
 
 import argparse
+import json
 import sys
+import time
 from pathlib import Path
+from typing import Any
 
-from sprayboom.main_job import run_main_job
+from cosim.component import FMUError
+from cosim.master import SCHEMES, simulate_system, write_result_csv
+from cosim.ssp import read_ssp
+from cosim.system import SystemDescriptionError
+
+
+def _value(text: str) -> Any:
+    """A --set value: JSON number/true/false, else the text as a string."""
+    try:
+        return json.loads(text)
+    except json.JSONDecodeError:
+        return text
+
+
+def _assignments(items: list[str]) -> dict[str, Any]:
+    out = {}
+    for item in items:
+        name, sep, value = item.partition("=")
+        if not sep or "." not in name:
+            raise SystemDescriptionError(f"--set {item!r}: expected Component.variable=value")
+        out[name.strip()] = _value(value.strip())
+    return out
+
+
+def simulate_command(args: argparse.Namespace) -> int:
+    system = read_ssp(args.system)
+    parameters = _assignments(args.set or [])
+    stop = args.stop_time if args.stop_time is not None else system.stop_time
+    step = args.step_size if args.step_size is not None else system.step_size
+    print(f"simulating {args.system} (system {system.name!r}: {', '.join(c.name for c in system.components)}), "
+          f"{len(system.connections)} connections, {args.scheme}, step {step} s, until {stop} s")
+    for name, value in parameters.items():
+        print(f"  set {name} = {value!r}")
+    if args.input:
+        print(f"  inputs from {args.input}")
+    start = time.perf_counter()
+    result = simulate_system(system, stop, step, scheme=args.scheme, output_interval=args.output_interval,
+                             inputs=args.input, parameters=parameters, outputs=args.record or None,
+                             progress=None)
+    wall = time.perf_counter() - start
+    write_result_csv(args.output, result)
+    print(f"wrote {args.output}: {len(result)} rows x {len(result.dtype.names)} columns "
+          f"({wall:.1f} s wall, {(stop or 0) / wall:.0f}x real time)")
+    return 0
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -18,11 +66,29 @@ def main(argv: list[str] | None = None) -> int:
     commands = parser.add_subparsers(dest="command", required=True)
     run = commands.add_parser("run", help="the main job: build, identify, design, validate, write results")
     run.add_argument("--out", type=Path, required=True, help="output folder")
+    sim = commands.add_parser("simulate", help="co-simulate an SSP system file")
+    sim.add_argument("system", type=Path, help="SSP archive (.ssp), folder or .ssd file")
+    sim.add_argument("--stop-time", type=float, help="[s] (default: the system's DefaultExperiment)")
+    sim.add_argument("--step-size", type=float, help="communication step [s] (default: the system's)")
+    sim.add_argument("--output", type=Path, required=True, help="result CSV")
+    sim.add_argument("--output-interval", type=float, help="recording interval [s], a multiple of the step")
+    sim.add_argument("--set", action="append", metavar="Component.variable=value", help="parameter value")
+    sim.add_argument("--input", type=Path, help="CSV of external inputs: time, then Component.variable columns")
+    sim.add_argument("--record", action="append", metavar="Component.variable",
+                     help="variable to record (repeatable; default: all outputs)")
+    sim.add_argument("--scheme", choices=SCHEMES, default="gauss-seidel")
     args = parser.parse_args(argv)
-    if args.command == "run":
-        summary = run_main_job(args.out)
-        print(f"results in {args.out}: {', '.join(sorted(summary))}")
-    return 0
+    try:
+        if args.command == "run":
+            from sprayboom.main_job import run_main_job
+
+            summary = run_main_job(args.out)
+            print(f"results in {args.out}: {', '.join(sorted(summary))}")
+            return 0
+        return simulate_command(args)
+    except (SystemDescriptionError, FMUError, FileNotFoundError, ValueError) as exc:
+        print(f"sprayboom: error: {exc}", file=sys.stderr)
+        return 1
 
 
 if __name__ == "__main__":

@@ -29,3 +29,14 @@ def fmu(fmu_dir):
 def plant_fmu(fmu):
     """Path of BoomPlant.fmu for FMI version 2 or 3: plant_fmu(2)."""
     return lambda version: fmu("BoomPlant", version)
+
+
+@pytest.fixture(scope="session")
+def ssp_files(fmu_dir, tmp_path_factory):
+    """BoomSuspension.ssp for FMI 2 and 3 (rough track, controller off), by version."""
+    from cosim.boom import boom_suspension
+    from cosim.ssp import write_ssp
+
+    out = tmp_path_factory.mktemp("ssp")
+    return {v: write_ssp(boom_suspension(fmu_dir, v, controller_enabled=False, stop_time=20.0),
+                         out / f"fmi{v}" / "BoomSuspension.ssp") for v in (2, 3)}

@@ -1,0 +1,88 @@
+"""The same SSP in three masters: ours, libcosim (libcosimpy) and fmpy's SSP simulator.
+
+Schemes: libcosim's fixed-step algorithm and fmpy's simulator are Jacobi (every component
+steps on the others' outputs at the step start); ours runs Jacobi here for the exact comparison
+and Gauss-Seidel by default (a component after its source sees the source at the step end).
+
+* ours (Jacobi) vs libcosim: the same scheme and the same initialization (libcosim also
+  exchanges connected values before the first step), so the tips agree to rounding: 1e-9 m
+  (measured: 1e-12 m after 20 s; libcosim's times are integer nanoseconds, ours start + k h,
+  so the track positions differ in the last bits).
+* ours (Gauss-Seidel) vs libcosim: each connection along Track -> Tractor -> BoomPlant moves by
+  one step, so the difference is bounded by the tip rate times two steps.
+* ours (Jacobi) vs fmpy: fmpy starts every input at 0 and exchanges nothing during
+  initialization, so the tractor and the boom start from flat-ground rest; where the seals
+  stick the boom keeps a memory of that start. The tip RMS agrees within 2 % and the largest
+  difference stays below 15 % of the largest tip displacement.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from cosim.master import simulate_system
+from cosim.ssp import read_ssp
+
+DURATION, STEP = 20.0, 1e-3
+N = int(round(DURATION / STEP))
+
+
+def libcosim_tips(path) -> np.ndarray:
+    from libcosimpy.CosimEnums import CosimVariableType
+    from libcosimpy.CosimExecution import CosimExecution
+    from libcosimpy.CosimLogging import CosimLogLevel, log_output_level
+    from libcosimpy.CosimObserver import CosimObserver
+
+    log_output_level(CosimLogLevel.ERROR)
+    execution = CosimExecution.from_ssp_file(str(path), step_size=int(round(STEP * 1e9)))
+    observer = CosimObserver.create_time_series(buffer_size=N + 10)
+    execution.add_observer(observer)
+    plant = execution.slave_index_from_instance_name("BoomPlant")
+    refs = {v.name.decode(): v.reference for v in execution.slave_variables(plant)}
+    for name in ("tip_left", "tip_right"):
+        observer.start_time_series(plant, refs[name], CosimVariableType.REAL)
+    assert execution.simulate_until(int(round(DURATION * 1e9)))
+    columns = []
+    for name in ("tip_left", "tip_right"):
+        _, steps, values = observer.time_series_real_samples(plant, refs[name], from_step=1, sample_count=N)
+        assert list(steps) == list(range(1, N + 1))
+        columns.append(values)
+    return np.array(columns).T  # row k: after step k + 1
+
+
+@pytest.fixture(scope="module")
+def ours(ssp_files):
+    system = read_ssp(ssp_files[2])
+    tips = ["BoomPlant.tip_left", "BoomPlant.tip_right"]
+    runs = {scheme: simulate_system(system, DURATION, STEP, scheme=scheme, outputs=tips, progress=False)
+            for scheme in ("jacobi", "gauss-seidel")}
+    return {k: np.column_stack([r[t] for t in tips])[1:] for k, r in runs.items()}  # after step 1..N
+
+
+def test_ours_and_libcosim_agree(ours, ssp_files):
+    theirs = libcosim_tips(ssp_files[2])
+    assert np.abs(ours["jacobi"] - theirs).max() < 1e-9
+    rate = np.abs(np.diff(theirs, axis=0)).max() / STEP
+    assert np.abs(ours["gauss-seidel"] - theirs).max() < 2 * STEP * rate
+
+
+def test_ours_and_fmpy_ssp_agree(ours, ssp_files):
+    from fmpy.ssp.simulation import simulate_ssp
+    from fmpy.ssp.ssd import Parameter, ParameterSet
+
+    # fmpy's simulator ignores the SSD's parameter bindings: pass them as its parameter set
+    parameters = []
+    for c in read_ssp(ssp_files[2]).components:
+        for name, value in c.parameters.items():
+            kind = "Boolean" if isinstance(value, bool) else "Integer" if isinstance(value, int) else "Real"
+            text = str(value).lower() if isinstance(value, bool) else str(value)
+            parameters.append(Parameter(name=f"{c.name}.{name}", type=kind, value=text))
+    result = simulate_ssp(str(ssp_files[2]), stop_time=DURATION, step_size=STEP,
+                          parameter_set=ParameterSet(parameters=parameters))
+    theirs = np.column_stack([result["BoomPlant.tip_left"], result["BoomPlant.tip_right"]])[:N]  # row k: after step k+1
+    mine = ours["jacobi"]
+    for j in range(2):
+        rms_mine, rms_theirs = np.sqrt(np.mean(mine[:, j] ** 2)), np.sqrt(np.mean(theirs[:, j] ** 2))
+        assert rms_theirs == pytest.approx(rms_mine, rel=0.02)
+        assert np.abs(mine[:, j] - theirs[:, j]).max() < 0.15 * np.abs(mine[:, j]).max()

@@ -1,0 +1,125 @@
+"""The co-simulation master: schemes, external inputs, recording, and the errors users meet."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from cosim.boom import boom_suspension
+from cosim.component import FMUError
+from cosim.master import simulate_system, stepping_order
+from cosim.system import ComponentSpec, Connection, SystemDescriptionError, check_system
+from sprayboom.cli import main as cli_main
+
+TIPS = ["BoomPlant.tip_left", "BoomPlant.tip_right"]
+
+
+def test_gauss_seidel_order_breaks_the_loop_at_the_plant(fmu_dir):
+    system = boom_suspension(fmu_dir, 2)
+    assert stepping_order(system, check_system(system)) == ["Track", "Tractor", "BoomPlant", "BoomController"]
+
+
+def test_schemes_differ_by_the_one_step_shift_of_the_chain(fmu_dir):
+    system = boom_suspension(fmu_dir, 2, controller_enabled=False)
+    gs = simulate_system(system, 5.0, 1e-3, outputs=TIPS + ["Tractor.x_mount", "BoomPlant.x_mount"], progress=False)
+    jacobi = simulate_system(system, 5.0, 1e-3, scheme="jacobi", outputs=TIPS + ["Tractor.x_mount",
+                                                                                   "BoomPlant.x_mount"],
+                             progress=False)
+    # Gauss-Seidel: the plant steps on the tractor's value at the end of the step; Jacobi: at its start
+    np.testing.assert_array_equal(gs["BoomPlant.x_mount"][1:], gs["Tractor.x_mount"][1:])
+    np.testing.assert_array_equal(jacobi["BoomPlant.x_mount"][1:], jacobi["Tractor.x_mount"][:-1])
+    tip_rate = np.abs(np.gradient(jacobi["BoomPlant.tip_left"], 1e-3)).max()
+    # the chain Track -> Tractor -> BoomPlant shifts by up to two steps: bounded by the tip rate
+    assert np.abs(gs["BoomPlant.tip_left"] - jacobi["BoomPlant.tip_left"]).max() < 3 * 1e-3 * tip_rate
+
+
+def test_external_inputs_drive_inputs_and_are_interpolated(fmu):
+    system = boom_suspension(fmu("Track", 2).parent.parent, 2)
+    plant_only = type(system)("plant", (ComponentSpec("BoomPlant", fmu("BoomPlant", 2), {"noise_rms": 0.0}),), ())
+    table = np.zeros(3, dtype=[("time", float), ("BoomPlant.u_left", float), ("BoomPlant.u_right", float)])
+    table["time"] = [0.0, 1.0, 2.0]
+    table["BoomPlant.u_left"] = [0.0, 0.01, 0.01]
+    r = simulate_system(plant_only, 2.0, 0.1, inputs=table, outputs=["BoomPlant.u_left", "BoomPlant.rod_left"],
+                        progress=False)
+    # a recorded input shows the value applied during the step that ended at the row's time
+    np.testing.assert_allclose(r["BoomPlant.u_left"][1:12], np.linspace(0, 0.01, 11), atol=1e-15)
+    assert r["BoomPlant.rod_left"][-1] > 0.005
+
+
+def test_external_inputs_from_csv_through_the_command_line(fmu, tmp_path, capsys):
+    from cosim.ssp import write_ssp
+    from cosim.system import System
+
+    ssp = write_ssp(System("plant", (ComponentSpec("BoomPlant", fmu("BoomPlant", 3)),), ()), tmp_path / "p.ssp")
+    (tmp_path / "u.csv").write_text('"time","BoomPlant.u_left"\n0,0\n1,0.02\n')
+    out = tmp_path / "r.csv"
+    assert cli_main(["simulate", str(ssp), "--stop-time", "1", "--step-size", "0.001", "--output", str(out),
+                     "--input", str(tmp_path / "u.csv"), "--set", "BoomPlant.noise_rms=0",
+                     "--record", "BoomPlant.u_left"]) == 0
+    printed = capsys.readouterr().out
+    assert "set BoomPlant.noise_rms = 0" in printed and "wrote" in printed
+    lines = out.read_text().splitlines()
+    assert lines[0] == '"time","BoomPlant.u_left"' and len(lines) == 1002
+    assert float(lines[-1].split(",")[1]) == pytest.approx(0.02 * 0.999)
+
+
+def test_unknown_component_or_variable_in_a_connection_is_named(fmu_dir):
+    system = boom_suspension(fmu_dir, 2)
+    bad = type(system)(system.name, system.components,
+                       system.connections + (Connection("Trailer.x", "BoomPlant.u_left"),))
+    with pytest.raises(SystemDescriptionError, match="unknown component 'Trailer'"):
+        simulate_system(bad, 1.0, 1e-3, progress=False)
+    bad = type(system)(system.name, system.components,
+                       system.connections[:-1] + (Connection("BoomController.u_middle", "BoomPlant.u_right"),))
+    with pytest.raises(SystemDescriptionError, match=r"BoomController \(BoomController.fmu\) has no variable 'u_middle'"):
+        simulate_system(bad, 1.0, 1e-3, progress=False)
+    with pytest.raises(SystemDescriptionError, match="input BoomPlant.u_left is driven twice"):
+        check_system(type(system)(system.name, system.components,
+                                  system.connections + (Connection("BoomController.u_right", "BoomPlant.u_left"),)))
+
+
+def test_a_unit_mismatch_on_a_connection_is_named(fmu_dir):
+    system = boom_suspension(fmu_dir, 2)
+    wrong = tuple(Connection("Tractor.v_mount", "BoomPlant.x_mount") if c.target == "BoomPlant.x_mount"
+                  else c for c in system.connections)
+    with pytest.raises(SystemDescriptionError, match="Tractor.v_mount -> BoomPlant.x_mount: unit mismatch, m/s into m"):
+        simulate_system(type(system)(system.name, system.components, wrong), 1.0, 1e-3, progress=False)
+
+
+def test_an_fmu_error_carries_that_fmus_log(fmu_dir, tmp_path, capsys):
+    system = boom_suspension(fmu_dir, 2)
+    with pytest.raises(FMUError, match=r"BoomPlant.*during initialization(.|\n)*F_static = 280 N must not be below "
+                                       r"F_coulomb = 300 N"):
+        simulate_system(system, 1.0, 1e-3, parameters={"BoomPlant.F_coulomb": 300.0}, progress=False)
+    from cosim.ssp import write_ssp
+
+    ssp = write_ssp(system, tmp_path / "s.ssp")
+    out = tmp_path / "never.csv"
+    assert cli_main(["simulate", str(ssp), "--stop-time", "1", "--step-size", "0.001", "--output", str(out),
+                     "--set", "BoomPlant.F_coulomb=300"]) == 1
+    assert "F_static = 280 N must not be below" in capsys.readouterr().err
+    assert not out.exists() and not (tmp_path / "never.csv.part").exists()  # no half-written output
+
+
+def test_a_missing_fmu_file_is_named(fmu_dir, tmp_path):
+    system = boom_suspension(fmu_dir, 2)
+    missing = system.with_component(ComponentSpec("Tractor", tmp_path / "Tractor.fmu"))
+    with pytest.raises(SystemDescriptionError, match=f"FMU file {tmp_path / 'Tractor.fmu'} does not exist"):
+        simulate_system(missing, 1.0, 1e-3, progress=False)
+
+
+def test_a_step_that_does_not_fit_the_controller_sample_period_is_named(fmu_dir):
+    system = boom_suspension(fmu_dir, 2)
+    with pytest.raises(FMUError, match="BoomController(.|\n)*communicationStepSize = 0.0015 s does not fit the "
+                                       "sample period Ts = 0.001 s"):
+        simulate_system(system, 0.3, 1.5e-3, progress=False)
+
+
+def test_bad_run_arguments_are_refused(fmu_dir):
+    system = boom_suspension(fmu_dir, 2)
+    with pytest.raises(ValueError, match="not a positive multiple of step_size"):
+        simulate_system(system, 1.0, 3e-3, progress=False)
+    with pytest.raises(ValueError, match="scheme must be one of"):
+        simulate_system(system, 1.0, 1e-3, scheme="newton", progress=False)
+    with pytest.raises(SystemDescriptionError, match="cannot record 'BoomPlant.nothing'"):
+        simulate_system(system, 1.0, 1e-3, outputs=["BoomPlant.nothing"], progress=False)
