@@ -1,0 +1,497 @@
+"""MIMO assembly, discretisation and the design file of the BoomController.
+
+Paper eq. (1): ``G = U diag(sigma_t, sigma_r) V^T`` with::
+
+    U   = [[1, -1], [1, 1]] / sqrt(2)      columns: translation, rotation (outputs a_left, a_right)
+    V^T = [[1, 1], [-1, 1]] / sqrt(2)      rows:    translation, rotation (inputs u_left, u_right)
+
+so the translation (common) mode is ``(u_left + u_right)/sqrt2`` and the rotation (differential)
+mode ``(u_right - u_left)/sqrt2`` (right side forward = positive yaw, DESIGN.md section 4).
+
+Sign conventions (stated once, used everywhere here):
+
+* ``k_t``, ``k_r`` and the MIMO ``K = V diag(k_t, k_r) U^T`` are in the paper's convention
+  ``u = -K y`` (:mod:`controller.hinf`).
+* The FMU computes ``x[k+1] = A x[k] + B y[k]``, ``u[k] = C x[k] + D y[k]`` with
+  ``y = [a_left, a_right]`` [m/s^2] and ``u = [u_left, u_right]`` [m]: its (A, B, C, D) realise
+  ``-K`` discretised, i.e. the minus sign is folded into C and D.
+
+Discretisation: Tustin (bilinear) ``s = c (z - 1)/(z + 1)`` with ``c = 2/Ts``, or with
+pre-warping at ``f_p`` ``c = w_p / tan(w_p Ts / 2)`` so the discrete response equals the
+continuous one exactly at ``f_p`` (use the band centre). Tustin maps the stable half plane onto
+the unit disc, so a stable continuous controller stays stable, and keeps the order. A plant
+model given in continuous time is discretised with a zero-order hold for the loop check
+(exact at the sampling instants for a piecewise-constant set-point).
+"""
+
+from __future__ import annotations
+
+import datetime as _dt
+import json
+import math
+import platform
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Mapping
+
+import control as ct
+import numpy as np
+import scipy.linalg
+import scipy.signal
+
+__all__ = [
+    "DesignFileError",
+    "FORMAT",
+    "VERSION",
+    "INPUTS",
+    "OUTPUTS",
+    "MAX_ORDER",
+    "U",
+    "V",
+    "DiscreteController",
+    "LoopCheck",
+    "assemble_mimo",
+    "plant_mimo",
+    "tustin",
+    "discretise_controller",
+    "check_loop",
+    "channel_provenance",
+    "software_versions",
+    "design_document",
+    "validate_design",
+    "write_design",
+    "read_design",
+    "controller_from_design",
+]
+
+FORMAT = "sprayboom-controller-design"
+VERSION = 1
+INPUTS = ("a_left", "a_right")
+OUTPUTS = ("u_left", "u_right")
+MAX_ORDER = 64  # the controller FMU's fixed state array
+
+_R2 = 1.0 / math.sqrt(2.0)
+U = np.array([[1.0, -1.0], [1.0, 1.0]]) * _R2
+V = np.array([[1.0, 1.0], [-1.0, 1.0]]).T * _R2  # V from the paper's V^T
+
+
+class DesignFileError(ValueError):
+    """A design document is malformed; ``field`` names the offending key."""
+
+    def __init__(self, field: str, message: str) -> None:
+        super().__init__(f"design field {field!r}: {message}")
+        self.field = field
+
+
+# --------------------------------------------------------------------------------------------
+# Assembly
+# --------------------------------------------------------------------------------------------
+
+
+def _ssm(sys: ct.LTI) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    s = ct.ss(sys)
+    if s.ninputs != 1 or s.noutputs != 1:
+        raise ValueError(f"expected a SISO system, got {s.noutputs}x{s.ninputs}")
+    return (np.asarray(s.A, float).reshape(s.nstates, s.nstates),
+            np.asarray(s.B, float).reshape(s.nstates, 1),
+            np.asarray(s.C, float).reshape(1, s.nstates), np.asarray(s.D, float).reshape(1, 1))
+
+
+def _diag_mimo(sys_t: ct.LTI, sys_r: ct.LTI, left: np.ndarray, right_t: np.ndarray
+               ) -> ct.StateSpace:
+    """``left @ diag(sys_t, sys_r) @ right_t`` realised with block-diagonal states."""
+    At, Bt, Ct, Dt = _ssm(sys_t)
+    Ar, Br, Cr, Dr = _ssm(sys_r)
+    dt_t, dt_r = ct.ss(sys_t).dt, ct.ss(sys_r).dt
+    if dt_t != dt_r:
+        raise ValueError(f"channels have different time bases ({dt_t} vs {dt_r})")
+    A = scipy.linalg.block_diag(At, Ar)
+    B = scipy.linalg.block_diag(Bt, Br) @ right_t
+    C = left @ scipy.linalg.block_diag(Ct, Cr)
+    D = left @ np.diag([Dt[0, 0], Dr[0, 0]]) @ right_t
+    return ct.ss(A, B, C, D, dt_t)
+
+
+def assemble_mimo(k_t: ct.LTI, k_r: ct.LTI) -> ct.StateSpace:
+    """MIMO controller ``K = V diag(k_t, k_r) U^T`` (paper convention ``u = -K y``).
+
+    Inputs ``[a_left, a_right]`` [m/s^2], outputs ``[u_left, u_right]`` [m]; states: those of
+    ``k_t`` then those of ``k_r``.
+    """
+    return _diag_mimo(k_t, k_r, V, U.T)
+
+
+def plant_mimo(P_t: ct.LTI, P_r: ct.LTI) -> ct.StateSpace:
+    """2x2 plant ``G = U diag(P_t, P_r) V^T``: inputs ``[u_left, u_right]``, outputs
+    ``[a_left, a_right]``."""
+    return _diag_mimo(P_t, P_r, U, V.T)
+
+
+def tustin(sys: ct.LTI, Ts: float, prewarp_hz: float | None = None) -> ct.StateSpace:
+    """Bilinear transform ``s = c (z-1)/(z+1)`` of a continuous system (see module docstring).
+
+    With ``h = 2/c``: ``Ad = M (I + h/2 A)``, ``Bd = M B h``, ``Cd = C M``,
+    ``Dd = D + h/2 C M B``, ``M = (I - h/2 A)^-1`` (the balanced form whose transfer function
+    is exactly ``H(c (z-1)/(z+1))``).
+
+    Parameters
+    ----------
+    sys : control LTI, continuous time
+    Ts : float
+        Sampling period [s], > 0.
+    prewarp_hz : float, optional
+        Frequency [Hz] of exact match, below the Nyquist frequency ``1/(2 Ts)``.
+    """
+    if not (Ts > 0 and math.isfinite(Ts)):
+        raise ValueError(f"Ts must be a finite number > 0, got {Ts!r}")
+    s = ct.ss(sys)
+    if not s.isctime(strict=True):
+        raise ValueError("tustin() needs a continuous-time system")
+    if prewarp_hz is None:
+        c = 2.0 / Ts
+    else:
+        wp = 2 * math.pi * prewarp_hz
+        if not 0 < wp * Ts / 2 < math.pi / 2:
+            raise ValueError(f"prewarp_hz must lie in (0, {0.5 / Ts}) Hz, got {prewarp_hz!r}")
+        c = wp / math.tan(wp * Ts / 2)
+    h = 2.0 / c
+    n = s.nstates
+    A, B, C, D = (np.asarray(s.A, float), np.asarray(s.B, float), np.asarray(s.C, float),
+                  np.asarray(s.D, float))
+    if n == 0:
+        return ct.ss(np.zeros((0, 0)), np.zeros((0, s.ninputs)), np.zeros((s.noutputs, 0)), D,
+                     Ts)
+    M = np.linalg.inv(np.eye(n) - (h / 2) * A)
+    return ct.ss(M @ (np.eye(n) + (h / 2) * A), M @ B * h, C @ M, D + (h / 2) * C @ M @ B, Ts)
+
+
+@dataclass(frozen=True, eq=False)
+class DiscreteController:
+    """The controller as the FMU runs it: ``x+ = A x + B y``, ``u = C x + D y``.
+
+    Attributes
+    ----------
+    A, B, C, D : np.ndarray
+        (n x n), (n x 2), (2 x n), (2 x 2); realise ``-K`` discretised (minus sign folded in).
+    Ts : float
+        Sampling period [s].
+    method : str
+        "tustin" or "tustin-prewarp".
+    prewarp_hz : float | None
+        Pre-warping frequency [Hz].
+    K_continuous : control.StateSpace
+        The continuous MIMO ``K`` in the paper convention ``u = -K y``.
+    """
+
+    A: np.ndarray
+    B: np.ndarray
+    C: np.ndarray
+    D: np.ndarray
+    Ts: float
+    method: str
+    prewarp_hz: float | None
+    K_continuous: ct.StateSpace
+
+    @property
+    def order(self) -> int:
+        return int(self.A.shape[0])
+
+    def as_statespace(self) -> ct.StateSpace:
+        """Discrete system y -> u in the FMU convention (u = C x + D y)."""
+        return ct.ss(self.A, self.B, self.C, self.D, self.Ts)
+
+
+def discretise_controller(k_t: ct.LTI, k_r: ct.LTI, Ts: float,
+                          prewarp_hz: float | None = None) -> DiscreteController:
+    """Assemble ``K = V diag(k_t, k_r) U^T``, fold in the minus sign, discretise by Tustin.
+
+    Parameters
+    ----------
+    k_t, k_r : control LTI
+        Continuous channel controllers in the convention ``u = -k y``.
+    Ts : float
+        Sampling period [s].
+    prewarp_hz : float, optional
+        Tustin pre-warping frequency [Hz].
+    """
+    K = assemble_mimo(k_t, k_r)
+    if K.nstates > MAX_ORDER:
+        raise ValueError(f"controller order {K.nstates} exceeds {MAX_ORDER}")
+    Kd = tustin(-K, Ts, prewarp_hz)
+    n = Kd.nstates
+    return DiscreteController(A=np.asarray(Kd.A, float).reshape(n, n),
+                              B=np.asarray(Kd.B, float).reshape(n, 2),
+                              C=np.asarray(Kd.C, float).reshape(2, n),
+                              D=np.asarray(Kd.D, float).reshape(2, 2), Ts=float(Ts),
+                              method="tustin" if prewarp_hz is None else "tustin-prewarp",
+                              prewarp_hz=prewarp_hz, K_continuous=K)
+
+
+# --------------------------------------------------------------------------------------------
+# Closed-loop check of the discrete controller on a 2x2 plant model
+# --------------------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True, eq=False)
+class LoopCheck:
+    """Eigenvalues of the sampled loop.
+
+    ``stable``: spectral radius below ``1 - margin`` and the loop well posed
+    (``I - D_plant D_ctrl`` invertible); ``eigenvalues`` of the closed-loop state matrix
+    (plant, controller and delay states); ``spectral_radius`` their largest modulus.
+    """
+
+    stable: bool
+    eigenvalues: np.ndarray
+    spectral_radius: float
+    well_posed: bool
+    delay_steps: int
+
+
+def check_loop(controller: DiscreteController | ct.StateSpace, plant: ct.LTI, *,
+               Ts: float | None = None, delay_steps: int = 0, margin: float = 1e-9
+               ) -> LoopCheck:
+    """Stability of the sampled loop of the FMU-convention controller with a 2x2 plant.
+
+    Parameters
+    ----------
+    controller : DiscreteController or discrete control.StateSpace
+        ``u = C x + D y`` (FMU convention, minus sign already inside).
+    plant : control LTI, 2x2
+        ``[u_left, u_right] -> [a_left, a_right]``; continuous (discretised here by ZOH at the
+        controller's Ts) or discrete with the same Ts.
+    Ts : float, optional
+        Needed only if ``controller`` is a StateSpace without a numeric dt.
+    delay_steps : int
+        Extra samples of delay between the controller output and the plant input (a
+        co-simulation master that feeds u to the plant one step late has 1).
+    margin : float
+        Required distance of the spectral radius from one.
+    """
+    K = controller.as_statespace() if isinstance(controller, DiscreteController) else controller
+    Ts_k = K.dt if isinstance(K.dt, (int, float)) and not isinstance(K.dt, bool) else Ts
+    if Ts_k is None or not Ts_k > 0:
+        raise ValueError("controller sampling period unknown (pass Ts)")
+    Pl = ct.ss(plant)
+    if (Pl.ninputs, Pl.noutputs) != (2, 2) or (K.ninputs, K.noutputs) != (2, 2):
+        raise ValueError("plant and controller must both be 2x2")
+    if Pl.isctime(strict=True):
+        n = Pl.nstates
+        Ad, Bd, Cd, Dd, _ = scipy.signal.cont2discrete(
+            (np.asarray(Pl.A), np.asarray(Pl.B), np.asarray(Pl.C), np.asarray(Pl.D)), Ts_k,
+            method="zoh")
+        Pl = ct.ss(Ad, Bd, Cd, Dd, Ts_k) if n else ct.ss([], [], [], Dd, Ts_k)
+    elif not np.isclose(float(Pl.dt), float(Ts_k)):
+        raise ValueError(f"plant Ts {Pl.dt} differs from controller Ts {Ts_k}")
+    if delay_steps < 0:
+        raise ValueError(f"delay_steps must be >= 0, got {delay_steps}")
+    # delay line on u: z_{j+1} = z_j, applied input = last element
+    if delay_steps:
+        nd = 2 * delay_steps
+        Ad_ = np.zeros((nd, nd))
+        Ad_[2:, :-2] = np.eye(nd - 2)
+        Bd_ = np.zeros((nd, 2))
+        Bd_[:2, :] = np.eye(2)
+        Cd_ = np.zeros((2, nd))
+        Cd_[:, -2:] = np.eye(2)
+        Pl = ct.series(ct.ss(Ad_, Bd_, Cd_, np.zeros((2, 2)), Ts_k), Pl)
+    Ap, Bp, Cp, Dp = (np.asarray(Pl.A, float), np.asarray(Pl.B, float),
+                      np.asarray(Pl.C, float), np.asarray(Pl.D, float))
+    Ak, Bk, Ck, Dk = (np.asarray(K.A, float), np.asarray(K.B, float), np.asarray(K.C, float),
+                      np.asarray(K.D, float))
+    np_, nk = Ap.shape[0], Ak.shape[0]
+    Ap, Bp, Cp = Ap.reshape(np_, np_), Bp.reshape(np_, 2), Cp.reshape(2, np_)
+    Ak, Bk, Ck = Ak.reshape(nk, nk), Bk.reshape(nk, 2), Ck.reshape(2, nk)
+    # y = Cp xp + Dp u, u = Ck xk + Dk y  =>  (I - Dp Dk) y = Cp xp + Dp Ck xk
+    E = np.eye(2) - Dp @ Dk
+    if np.linalg.cond(E) > 1e12:
+        return LoopCheck(False, np.array([np.inf]), np.inf, False, delay_steps)
+    Ei = np.linalg.inv(E)
+    Yx, Yk = Ei @ Cp, Ei @ Dp @ Ck          # y = Yx xp + Yk xk
+    Ux, Uk = Dk @ Yx, Ck + Dk @ Yk          # u = Ux xp + Uk xk
+    Acl = np.block([[Ap + Bp @ Ux, Bp @ Uk], [Bk @ Yx, Ak + Bk @ Yk]])
+    eig = np.linalg.eigvals(Acl) if Acl.size else np.zeros(0)
+    rho = float(np.max(np.abs(eig))) if eig.size else 0.0
+    return LoopCheck(bool(rho < 1.0 - margin), eig, rho, True, delay_steps)
+
+
+# --------------------------------------------------------------------------------------------
+# Design document
+# --------------------------------------------------------------------------------------------
+
+
+def software_versions() -> dict[str, str]:
+    """Versions of the packages the design depends on."""
+    import slycot
+
+    return {"python": platform.python_version(), "numpy": np.__version__,
+            "scipy": scipy.__version__, "control": ct.__version__,
+            "slycot": getattr(slycot, "__version__", "unknown")}
+
+
+def _poly(sys: ct.LTI) -> dict[str, list[float]]:
+    tf = ct.tf(sys)
+    return {"num": [float(v) for v in np.atleast_1d(tf.num[0][0])],
+            "den": [float(v) for v in np.atleast_1d(tf.den[0][0])]}
+
+
+def channel_provenance(design: Any) -> dict[str, Any]:
+    """JSON-ready summary of a :class:`controller.hinf.ChannelDesign`."""
+    m = design.margins
+    inf_to_none = (lambda v: None if not math.isfinite(v) else float(v))
+    return {
+        "beta": design.beta, "gamma": design.gamma, "gamma_opt": design.gamma_opt,
+        "gamma_sb10ad": design.gamma_sb10ad, "gamma_verified": design.gamma_verified,
+        "paper_norm": design.paper_norm, "W": _poly(design.W), "plant": _poly(design.P),
+        "plant_order": int(len(np.atleast_1d(ct.tf(design.P).den[0][0])) - 1),
+        "controller_order": design.order, "t_weight_corner_rad_s": design.t_corner,
+        "origin_zeros": design.origin_zeros, "ks_weight": design.ks_weight,
+        "controller_stable": bool(np.all(np.real(ct.poles(design.K)) < 0)),
+        "gain_margin": inf_to_none(m.gain_margin),
+        "gain_reduction_margin": inf_to_none(m.gain_reduction_margin),
+        "phase_margin_deg": inf_to_none(m.phase_margin), "modulus_margin": m.modulus_margin,
+        "convention": "u = -k y, S = 1/(1+kP), T = kP/(1+kP)",
+    }
+
+
+def _matrix(a: np.ndarray) -> list[list[float]]:
+    return [[float(v) for v in row] for row in np.asarray(a, float)]
+
+
+def design_document(controller: DiscreteController,
+                    provenance: Mapping[str, Any] | None = None) -> dict[str, Any]:
+    """Dict of the design file (JSON-ready) for the BoomController FMU.
+
+    Keys: ``format``, ``version``, ``Ts`` [s], ``inputs``, ``outputs``, ``A``, ``B``, ``C``,
+    ``D`` (lists of rows; FMU convention ``u = C x + D y``), ``provenance`` (free dict; this
+    function adds ``convention``, ``discretisation``, ``software`` and ``date`` unless given).
+    """
+    prov: dict[str, Any] = {
+        "convention": "x[k+1] = A x[k] + B y[k], u[k] = C x[k] + D y[k]; realises -K with "
+                      "K = V diag(k_t, k_r) U^T in u = -K y",
+        "discretisation": {"method": controller.method, "prewarp_hz": controller.prewarp_hz},
+        "software": software_versions(),
+        "date": _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds"),
+    }
+    prov.update(dict(provenance or {}))
+    n = controller.order
+    doc = {
+        "format": FORMAT, "version": VERSION, "Ts": float(controller.Ts),
+        "inputs": list(INPUTS), "outputs": list(OUTPUTS),
+        "A": _matrix(controller.A) if n else [],
+        "B": _matrix(controller.B) if n else [],
+        "C": _matrix(controller.C) if n else [[], []],
+        "D": _matrix(controller.D), "provenance": prov,
+    }
+    validate_design(doc)
+    return doc
+
+
+def _as_matrix(doc: Mapping[str, Any], key: str, rows: int | None, cols: int | None
+               ) -> np.ndarray:
+    val = doc[key]
+    if not isinstance(val, list) or not all(isinstance(r, list) for r in val):
+        if isinstance(val, list) and len(val) == 0:
+            return np.zeros((0, cols if cols is not None else 0))
+        raise DesignFileError(key, "must be a list of rows (lists of numbers)")
+    if val and len({len(r) for r in val}) != 1:
+        raise DesignFileError(key, "rows have different lengths")
+    for r in val:
+        for v in r:
+            if isinstance(v, bool) or not isinstance(v, (int, float)):
+                raise DesignFileError(key, f"non-numeric entry {v!r}")
+    arr = np.array(val, dtype=float).reshape(len(val), len(val[0]) if val else
+                                             (cols if cols is not None else 0))
+    if not np.all(np.isfinite(arr)):
+        raise DesignFileError(key, "contains non-finite values")
+    if (rows is not None and arr.shape[0] != rows) or (cols is not None and arr.shape[1] != cols):
+        raise DesignFileError(key, f"shape {arr.shape}, expected "
+                                   f"({rows if rows is not None else 'n'}, "
+                                   f"{cols if cols is not None else 'n'})")
+    return arr
+
+
+def validate_design(doc: Any) -> dict[str, Any]:
+    """Check a design document; return it with numpy matrices under ``"matrices"``
+    (a new dict; ``doc`` is not modified).
+
+    Raises
+    ------
+    DesignFileError
+        Naming the first bad field: missing key, wrong format/version, ``Ts`` not a finite
+        number > 0, inputs/outputs not the FMU's, matrices of the wrong shape or with
+        non-finite entries, order > 64, provenance not a dict.
+    """
+    if not isinstance(doc, Mapping):
+        raise DesignFileError("<document>", f"must be a JSON object, got {type(doc).__name__}")
+    for key in ("format", "version", "Ts", "inputs", "outputs", "A", "B", "C", "D",
+                "provenance"):
+        if key not in doc:
+            raise DesignFileError(key, "missing")
+    if doc["format"] != FORMAT:
+        raise DesignFileError("format", f"expected {FORMAT!r}, got {doc['format']!r}")
+    if isinstance(doc["version"], bool) or doc["version"] != VERSION:
+        raise DesignFileError("version", f"expected {VERSION}, got {doc['version']!r}")
+    Ts = doc["Ts"]
+    if isinstance(Ts, bool) or not isinstance(Ts, (int, float)) or not math.isfinite(Ts) \
+            or Ts <= 0:
+        raise DesignFileError("Ts", f"must be a finite number > 0 [s], got {Ts!r}")
+    for key, expected in (("inputs", INPUTS), ("outputs", OUTPUTS)):
+        if not isinstance(doc[key], list) or doc[key] != list(expected):
+            raise DesignFileError(key, f"expected {list(expected)}, got {doc[key]!r}")
+    A = _as_matrix(doc, "A", None, None)
+    n = A.shape[0]
+    if A.shape[1] != n:
+        raise DesignFileError("A", f"must be square, shape {A.shape}")
+    if n > MAX_ORDER:
+        raise DesignFileError("A", f"order {n} exceeds the FMU's maximum {MAX_ORDER}")
+    B = _as_matrix(doc, "B", n, 2) if n else np.zeros((0, 2))
+    if not n and doc["B"] not in ([],):
+        raise DesignFileError("B", "must be [] for a static controller")
+    C = _as_matrix(doc, "C", 2, n)
+    D = _as_matrix(doc, "D", 2, 2)
+    if not isinstance(doc["provenance"], Mapping):
+        raise DesignFileError("provenance", "must be an object")
+    out = dict(doc)
+    out["matrices"] = {"A": A, "B": B, "C": C, "D": D}
+    return out
+
+
+def write_design(path: str | Path, doc: Mapping[str, Any]) -> Path:
+    """Validate and write the design document as JSON (strict: no NaN/Infinity)."""
+    validate_design(doc)
+    path = Path(path)
+    clean = {k: v for k, v in doc.items() if k != "matrices"}
+    path.write_text(json.dumps(clean, indent=2, allow_nan=False, default=_json_default) + "\n",
+                    encoding="utf-8")
+    return path
+
+
+def _json_default(obj: Any) -> Any:
+    if isinstance(obj, np.generic):
+        return obj.item()
+    if isinstance(obj, np.ndarray):
+        return obj.tolist()
+    raise TypeError(f"not JSON serialisable: {type(obj).__name__}")
+
+
+def read_design(path: str | Path) -> dict[str, Any]:
+    """Read and validate a design file; returns the document plus ``"matrices"`` (numpy).
+
+    Raises
+    ------
+    DesignFileError
+        Unreadable JSON (field ``"<file>"``) or a bad field (see :func:`validate_design`).
+    """
+    try:
+        doc = json.loads(Path(path).read_text(encoding="utf-8"))
+    except json.JSONDecodeError as exc:
+        raise DesignFileError("<file>", f"not valid JSON: {exc}") from exc
+    return validate_design(doc)
+
+
+def controller_from_design(doc: Mapping[str, Any]) -> ct.StateSpace:
+    """Discrete StateSpace (FMU convention u = C x + D y) from a validated document."""
+    v = validate_design(doc)
+    m = v["matrices"]
+    return ct.ss(m["A"], m["B"], m["C"], m["D"], float(v["Ts"]))

@@ -1,0 +1,513 @@
+"""Robustness check and beta iteration of Anthonis & Ramon (2003), section 4, eqs. (11)-(13).
+
+For every measured FRF (one per excitation signal) the multiplicative model error is
+
+    Delta_M,i(jw) = FRF_EV,i(jw) / P(jw) - 1                                  (eq. 11)
+
+and the small-gain bound asks ``|Delta_M,i(jw)| < 1/|T(jw)|`` (eq. 13), i.e. the ratio
+``r_i = |Delta_M,i| |T| < 1``. The paper tolerates isolated random spikes above the bound
+("crossings occur rather randomly and are not located at particular frequencies") but not a
+crossing *trend*. This module makes that rule explicit (:class:`SpikeRule`):
+
+* per excitation (each FRF on its own, because the spikes come from the stochastic nonlinear
+  contribution of that excitation and are independent between excitations):
+  - a run of ``min_run`` (3) or more *adjacent* lines (consecutive entries of the frequency
+    vector) above the bound is a trend: a model error that spans a frequency band, such as a
+    misfitted resonance, always covers several lines, while a random spike with a per-line
+    probability p gives a run of three with probability ~p^3 (1e-5 for p = 2 %);
+  - more than ``max_share`` (5 %) of the valid lines above the bound is a trend too, even if
+    scattered: so many random spikes mean the model error is at the bound's level everywhere;
+* pooled over excitations: a line above the bound for ``min_coincident`` (3) or more of the
+  excitations at once is not random (the paper's own argument); with 4 excitations and p = 2 %
+  per line that happens by chance with probability ~3e-5 per line.
+
+Verdicts: ``"crossed"`` if any rule fires; otherwise ``"far_below"`` if ``max r_i < far_margin``
+(0.5) on all lines of all excitations (the design is conservative), else ``"robust"``.
+
+The beta iteration raises beta while the check says crossed and lowers it while it does not,
+as a bisection on log(beta); it returns the smallest beta found not to cross.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Mapping, Sequence
+
+import numpy as np
+
+from controller.hinf import ChannelDesign, SynthesisError, mixed_sensitivity
+
+__all__ = [
+    "RobustnessError",
+    "SpikeRule",
+    "ExcitationStats",
+    "RobustnessCheck",
+    "IterationRow",
+    "BetaIteration",
+    "multiplicative_error",
+    "longest_run",
+    "check_ratios",
+    "robustness_check",
+    "beta_iteration",
+    "iteration_table_markdown",
+    "plot_robustness",
+]
+
+CROSSED, ROBUST, FAR_BELOW, FAILED = "crossed", "robust", "far_below", "synthesis_failed"
+
+
+class RobustnessError(RuntimeError):
+    """The beta iteration found no robust design within its limits."""
+
+
+@dataclass(frozen=True)
+class SpikeRule:
+    """When crossings of the robustness bound count (see the module docstring for reasons).
+
+    Attributes
+    ----------
+    min_run : int
+        A run of at least this many adjacent lines above the bound, in one excitation, is a
+        crossing trend.
+    max_share : float
+        More than this fraction of one excitation's valid lines above the bound is a trend.
+    min_coincident : int | None
+        A line above the bound for at least this many excitations at once is a trend; None
+        disables the rule (it cannot fire with fewer excitations than this).
+    far_margin : float
+        ``max |Delta| |T|`` below this on all lines of all excitations means "far below".
+    """
+
+    min_run: int = 3
+    max_share: float = 0.05
+    min_coincident: int | None = 3
+    far_margin: float = 0.5
+
+    def __post_init__(self) -> None:
+        if self.min_run < 1:
+            raise ValueError(f"min_run must be >= 1, got {self.min_run}")
+        if not 0.0 <= self.max_share < 1.0:
+            raise ValueError(f"max_share must lie in [0, 1), got {self.max_share}")
+        if self.min_coincident is not None and self.min_coincident < 2:
+            raise ValueError(f"min_coincident must be >= 2 or None, got {self.min_coincident}")
+        if not 0.0 < self.far_margin <= 1.0:
+            raise ValueError(f"far_margin must lie in (0, 1], got {self.far_margin}")
+
+
+@dataclass(frozen=True)
+class ExcitationStats:
+    """Crossing statistics of one excitation.
+
+    ``n_lines`` counts valid (finite) lines, ``share = n_cross / n_lines``, ``longest_run`` the
+    longest run of adjacent crossing lines, ``max_ratio = max |Delta| |T|``.
+    """
+
+    name: str
+    n_lines: int
+    n_cross: int
+    share: float
+    longest_run: int
+    max_ratio: float
+    run_rule: bool
+    share_rule: bool
+
+
+@dataclass(frozen=True, eq=False)
+class RobustnessCheck:
+    """Result of :func:`robustness_check`.
+
+    Attributes
+    ----------
+    f_hz : np.ndarray
+        Frequency lines [Hz].
+    delta : dict[str, np.ndarray]
+        Complex ``Delta_M,i`` per excitation.
+    bound : np.ndarray
+        ``1/|T|`` on the lines [-].
+    ratio : dict[str, np.ndarray]
+        ``|Delta_M,i| |T|`` per excitation (NaN on invalid lines).
+    crossing : dict[str, np.ndarray]
+        Boolean masks of lines above the bound.
+    stats : tuple[ExcitationStats, ...]
+    coincident_lines : np.ndarray
+        Indices of lines above the bound for at least ``rule.min_coincident`` excitations.
+    max_ratio : float
+        Largest ratio over all lines and excitations.
+    verdict : str
+        ``"crossed"``, ``"robust"`` or ``"far_below"``.
+    rule : SpikeRule
+    """
+
+    f_hz: np.ndarray
+    delta: dict[str, np.ndarray]
+    bound: np.ndarray
+    ratio: dict[str, np.ndarray]
+    crossing: dict[str, np.ndarray]
+    stats: tuple[ExcitationStats, ...]
+    coincident_lines: np.ndarray
+    max_ratio: float
+    verdict: str
+    rule: SpikeRule
+
+    @property
+    def crossed(self) -> bool:
+        return self.verdict == CROSSED
+
+    @property
+    def n_cross(self) -> int:
+        """Crossing lines summed over excitations."""
+        return int(sum(s.n_cross for s in self.stats))
+
+    @property
+    def longest_run(self) -> int:
+        return int(max((s.longest_run for s in self.stats), default=0))
+
+    @property
+    def max_share(self) -> float:
+        return float(max((s.share for s in self.stats), default=0.0))
+
+
+def _as_named(frfs: Mapping[str, Any] | Sequence[Any]) -> dict[str, np.ndarray]:
+    if isinstance(frfs, Mapping):
+        items = list(frfs.items())
+    else:
+        items = [(f"excitation {i + 1}", v) for i, v in enumerate(frfs)]
+    if not items:
+        raise ValueError("need at least one FRF")
+    return {str(k): np.asarray(v, dtype=complex).reshape(-1) for k, v in items}
+
+
+def multiplicative_error(frf: np.ndarray, P_jw: np.ndarray) -> np.ndarray:
+    """``Delta_M = FRF / P - 1`` (paper eq. 11); NaN where P is zero or the FRF is not finite."""
+    frf = np.asarray(frf, dtype=complex)
+    P_jw = np.asarray(P_jw, dtype=complex)
+    out = np.full(np.broadcast(frf, P_jw).shape, np.nan + 0j)
+    ok = np.isfinite(frf) & np.isfinite(P_jw) & (np.abs(P_jw) > 0)
+    out[ok] = frf[ok] / P_jw[ok] - 1.0
+    return out
+
+
+def longest_run(mask: np.ndarray) -> int:
+    """Length of the longest run of True in a 1-D boolean array."""
+    m = np.concatenate([[False], np.asarray(mask, dtype=bool), [False]]).astype(np.int8)
+    d = np.diff(m)
+    starts, ends = np.nonzero(d == 1)[0], np.nonzero(d == -1)[0]
+    return int(np.max(ends - starts)) if starts.size else 0
+
+
+def _run_mask(mask: np.ndarray, min_run: int) -> np.ndarray:
+    """Lines belonging to a run of at least ``min_run`` True values."""
+    mask = np.asarray(mask, dtype=bool)
+    out = np.zeros_like(mask)
+    m = np.concatenate([[False], mask, [False]]).astype(np.int8)
+    d = np.diff(m)
+    for s, e in zip(np.nonzero(d == 1)[0], np.nonzero(d == -1)[0]):
+        if e - s >= min_run:
+            out[s:e] = True
+    return out
+
+
+def check_ratios(ratio: Mapping[str, np.ndarray], rule: SpikeRule = SpikeRule()
+                 ) -> tuple[tuple[ExcitationStats, ...], np.ndarray, float, str]:
+    """Apply the spike rule to ratios ``|Delta_i| |T|`` on common lines (NaN = invalid line).
+
+    Returns (stats, coincident_line_indices, max_ratio, verdict).
+    """
+    stats = []
+    masks = []
+    max_ratio = 0.0
+    for name, r in ratio.items():
+        r = np.asarray(r, dtype=float)
+        valid = np.isfinite(r)
+        cross = valid & (np.where(valid, r, 0.0) >= 1.0)
+        masks.append(cross)
+        n = int(valid.sum())
+        nc = int(cross.sum())
+        share = nc / n if n else 0.0
+        run = longest_run(cross)
+        mr = float(np.max(r[valid])) if n else 0.0
+        max_ratio = max(max_ratio, mr)
+        stats.append(ExcitationStats(name=name, n_lines=n, n_cross=nc, share=share,
+                                     longest_run=run, max_ratio=mr,
+                                     run_rule=run >= rule.min_run,
+                                     share_rule=share > rule.max_share))
+    if rule.min_coincident is not None and masks:
+        counts = np.sum(np.vstack(masks), axis=0)
+        coincident = np.nonzero(counts >= rule.min_coincident)[0]
+    else:
+        coincident = np.zeros(0, dtype=int)
+    if any(s.run_rule or s.share_rule for s in stats) or coincident.size:
+        verdict = CROSSED
+    elif max_ratio < rule.far_margin:
+        verdict = FAR_BELOW
+    else:
+        verdict = ROBUST
+    return tuple(stats), coincident, max_ratio, verdict
+
+
+def robustness_check(design: ChannelDesign, f_hz: np.ndarray,
+                     frfs: Mapping[str, Any] | Sequence[Any],
+                     rule: SpikeRule = SpikeRule()) -> RobustnessCheck:
+    """Check ``|Delta_M,i(jw)| < 1/|T(jw)|`` for every excitation (paper eq. 13).
+
+    Parameters
+    ----------
+    design : ChannelDesign
+        Provides the model P and the complementary sensitivity T.
+    f_hz : np.ndarray
+        Frequency lines of the FRFs [Hz], increasing; "adjacent" lines are consecutive
+        entries.
+    frfs : mapping name -> complex array, or sequence of complex arrays
+        FRF_EV,i on ``f_hz`` [m/s^2 per m]; NaN marks a line without data.
+    rule : SpikeRule
+    """
+    f = np.asarray(f_hz, dtype=float).reshape(-1)
+    named = _as_named(frfs)
+    for k, v in named.items():
+        if v.shape != f.shape:
+            raise ValueError(f"FRF {k!r} has {v.size} lines, f_hz has {f.size}")
+    Pjw = np.asarray(design.P(2j * np.pi * f), dtype=complex).reshape(-1)
+    Tm = np.abs(design.T(f))
+    bound = np.where(Tm > 0, 1.0 / np.where(Tm > 0, Tm, 1.0), np.inf)
+    delta = {k: multiplicative_error(v, Pjw) for k, v in named.items()}
+    ratio = {k: np.abs(d) * Tm for k, d in delta.items()}
+    stats, coincident, max_ratio, verdict = check_ratios(ratio, rule)
+    crossing = {k: np.isfinite(r) & (np.nan_to_num(r, nan=0.0) >= 1.0) for k, r in ratio.items()}
+    return RobustnessCheck(f_hz=f, delta=delta, bound=bound, ratio=ratio, crossing=crossing,
+                           stats=stats, coincident_lines=coincident, max_ratio=max_ratio,
+                           verdict=verdict, rule=rule)
+
+
+# --------------------------------------------------------------------------------------------
+# The beta iteration
+# --------------------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class IterationRow:
+    """One step of the beta iteration (crossing numbers pooled over excitations, see fields).
+
+    ``n_cross`` sum of crossing lines, ``longest_run`` / ``max_share`` maxima over
+    excitations, ``n_coincident`` lines crossed by >= min_coincident excitations,
+    ``max_ratio`` max |Delta||T|; ``phase`` is "start", "expand" or "bisect".
+    """
+
+    iteration: int
+    phase: str
+    beta: float
+    gamma: float
+    n_cross: int
+    longest_run: int
+    max_share: float
+    n_coincident: int
+    max_ratio: float
+    verdict: str
+    note: str = ""
+
+
+@dataclass(frozen=True, eq=False)
+class BetaIteration:
+    """Result of :func:`beta_iteration`.
+
+    Attributes
+    ----------
+    design : ChannelDesign
+        Design at ``beta`` (smallest beta found robust).
+    beta : float
+    check : RobustnessCheck
+        Its robustness check.
+    beta_crossing : float | None
+        Largest beta found to cross (the lower end of the final bracket); None if the lower
+        limit was reached without a crossing.
+    rows : tuple[IterationRow, ...]
+        Every design evaluated, in order.
+    limited_by : str | None
+        "beta_min" if even ``beta_min`` did not cross (performance-limited, not
+        robustness-limited); None otherwise.
+    """
+
+    design: ChannelDesign
+    beta: float
+    check: RobustnessCheck
+    beta_crossing: float | None
+    rows: tuple[IterationRow, ...]
+    limited_by: str | None = None
+
+
+def beta_iteration(P: Any, W: Any, f_hz: np.ndarray, frfs: Mapping[str, Any] | Sequence[Any],
+                   beta_start: float = 1.0, *, rule: SpikeRule = SpikeRule(),
+                   beta_rtol: float = 0.02, expand: float = 2.0, beta_min: float = 1e-4,
+                   beta_max: float = 1e4, max_designs: int = 60,
+                   design_kwargs: Mapping[str, Any] | None = None) -> BetaIteration:
+    """Smallest beta whose design passes the robustness check (paper section 4).
+
+    1. Design at ``beta_start`` and check.
+    2. Bracket: if it crosses, multiply beta by ``expand`` until a design does not cross
+       (RobustnessError beyond ``beta_max``); if not, divide by ``expand`` until one crosses
+       (stop at ``beta_min`` and return that design with ``limited_by="beta_min"``).
+    3. Bisection on log(beta) until ``beta_hi / beta_lo <= 1 + beta_rtol``.
+
+    A beta whose synthesis fails (SynthesisError) counts as not acceptable, like a crossing.
+    The bisection assumes that a larger beta never makes the check worse; that holds when
+    the uncertainty is what limits T, and the table shows it if it did not.
+
+    Parameters
+    ----------
+    P, W : control LTI
+        Model and sensitivity weight (see :func:`controller.hinf.mixed_sensitivity`).
+    f_hz : np.ndarray
+        FRF lines [Hz].
+    frfs : mapping or sequence of complex arrays
+        FRF_EV,i per excitation on ``f_hz``.
+    beta_start : float
+        First beta.
+    rule : SpikeRule
+    beta_rtol : float
+        Relative resolution of the result (default 2 %).
+    expand : float
+        Bracketing factor (> 1).
+    beta_min, beta_max : float
+        Limits of the search.
+    max_designs : int
+        Safety limit on the number of syntheses.
+    design_kwargs : mapping, optional
+        Extra keyword arguments of :func:`mixed_sensitivity`.
+    """
+    if not (beta_min > 0 and beta_min <= beta_start <= beta_max):
+        raise ValueError(f"need 0 < beta_min <= beta_start <= beta_max, got {beta_min}, "
+                         f"{beta_start}, {beta_max}")
+    if not expand > 1.0:
+        raise ValueError(f"expand must be > 1, got {expand}")
+    if not beta_rtol > 0.0:
+        raise ValueError(f"beta_rtol must be > 0, got {beta_rtol}")
+    kwargs = dict(design_kwargs or {})
+    rows: list[IterationRow] = []
+    found: dict[float, tuple[ChannelDesign, RobustnessCheck]] = {}
+
+    def evaluate(beta: float, phase: str) -> bool:
+        """True if the design at beta is acceptable (synthesised and not crossing)."""
+        if len(rows) >= max_designs:
+            raise RobustnessError(f"beta iteration stopped after {max_designs} designs:\n"
+                                  + iteration_table_markdown(rows))
+        try:
+            design = mixed_sensitivity(P, W, beta, **kwargs)
+        except SynthesisError as exc:
+            rows.append(IterationRow(len(rows) + 1, phase, beta, np.nan, 0, 0, 0.0, 0, np.nan,
+                                     FAILED, note=" ".join(str(exc).split())[:200]))
+            return False
+        chk = robustness_check(design, f_hz, frfs, rule)
+        rows.append(IterationRow(len(rows) + 1, phase, beta, design.gamma, chk.n_cross,
+                                 chk.longest_run, chk.max_share, int(chk.coincident_lines.size),
+                                 chk.max_ratio, chk.verdict))
+        if chk.crossed:
+            return False
+        found[beta] = (design, chk)
+        return True
+
+    beta = float(beta_start)
+    ok = evaluate(beta, "start")
+    limited_by = None
+    if ok:
+        hi, lo = beta, None
+        while lo is None:
+            if hi <= beta_min * (1 + 1e-12):
+                limited_by = "beta_min"
+                break
+            b = max(hi / expand, beta_min)
+            if evaluate(b, "expand"):
+                hi = b
+            else:
+                lo = b
+    else:
+        lo, hi = beta, None
+        while hi is None:
+            if lo >= beta_max * (1 - 1e-12):
+                raise RobustnessError(f"no robust design up to beta_max = {beta_max}:\n"
+                                      + iteration_table_markdown(rows))
+            b = min(lo * expand, beta_max)
+            if evaluate(b, "expand"):
+                hi = b
+            else:
+                lo = b
+    if lo is not None:
+        while hi / lo > 1.0 + beta_rtol:
+            mid = float(np.sqrt(lo * hi))
+            if evaluate(mid, "bisect"):
+                hi = mid
+            else:
+                lo = mid
+    design, chk = found[hi]
+    return BetaIteration(design=design, beta=hi, check=chk, beta_crossing=lo, rows=tuple(rows),
+                         limited_by=limited_by)
+
+
+def iteration_table_markdown(rows: Sequence[IterationRow]) -> str:
+    """Markdown table of the beta iteration."""
+    head = ("| # | phase | beta | gamma | crossing lines | longest run | max share | "
+            "coincident | max abs(Delta T) | verdict |")
+    sep = "|---:|---|---:|---:|---:|---:|---:|---:|---:|---|"
+    lines = [head, sep]
+    for r in rows:
+        verdict = r.verdict + (f" ({r.note})" if r.note else "")
+        lines.append(f"| {r.iteration} | {r.phase} | {r.beta:.4g} | {r.gamma:.4g} | "
+                     f"{r.n_cross} | {r.longest_run} | {100 * r.max_share:.1f} % | "
+                     f"{r.n_coincident} | {r.max_ratio:.3g} | {verdict.replace('|', '/')} |")
+    return "\n".join(lines)
+
+
+# --------------------------------------------------------------------------------------------
+# Figure in the manner of the paper's Fig. 4
+# --------------------------------------------------------------------------------------------
+
+
+def plot_robustness(check: RobustnessCheck, path: str | Path, *, title: str | None = None,
+                    dpi: int = 120) -> Path:
+    """|Delta_M,i| of each excitation and the bound 1/|T| vs frequency (log-log), one panel per
+    excitation; crossings that count (part of a run >= min_run, or coincident) as filled red
+    markers, tolerated isolated spikes as open markers. Written as PNG; returns the path.
+
+    Uses matplotlib's object API with the Agg canvas, so no global backend state is touched.
+    """
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    names = list(check.delta)
+    n = len(names)
+    ncol = 2 if n > 1 else 1
+    nrow = int(np.ceil(n / ncol))
+    fig = Figure(figsize=(5.0 * ncol, 3.4 * nrow), constrained_layout=True)
+    FigureCanvasAgg(fig)
+    axes = fig.subplots(nrow, ncol, squeeze=False, sharex=True, sharey=True)
+    f = check.f_hz
+    coincident = np.zeros(f.size, dtype=bool)
+    coincident[check.coincident_lines] = True
+    for idx, name in enumerate(names):
+        ax = axes[idx // ncol][idx % ncol]
+        d = np.abs(check.delta[name])
+        cross = check.crossing[name]
+        counted = _run_mask(cross, check.rule.min_run) | (cross & coincident)
+        st = check.stats[idx]
+        if st.share_rule:
+            counted = cross  # too many crossings: all of them count
+        ax.loglog(f, d, lw=0.8, color="tab:blue", label=r"$|\Delta_{M}|$")
+        ax.loglog(f, check.bound, lw=1.6, color="k", label=r"$1/|T|$")
+        if np.any(cross & ~counted):
+            ax.loglog(f[cross & ~counted], d[cross & ~counted], "o", mfc="none", mec="tab:red",
+                      ms=5, label="isolated spike (tolerated)")
+        if np.any(counted):
+            ax.loglog(f[counted], d[counted], "o", color="tab:red", ms=4, label="crossing")
+        ax.set_title(f"{name}: {st.n_cross} lines cross, run {st.longest_run}, "
+                     f"{100 * st.share:.1f} %", fontsize=9)
+        ax.grid(True, which="both", lw=0.3)
+        if idx % ncol == 0:
+            ax.set_ylabel("magnitude [-]")
+        if idx // ncol == nrow - 1:
+            ax.set_xlabel("frequency [Hz]")
+        ax.legend(fontsize=7, loc="best")
+    for idx in range(n, nrow * ncol):
+        axes[idx // ncol][idx % ncol].set_visible(False)
+    fig.suptitle(title or f"Robustness check: {check.verdict}", fontsize=11)
+    path = Path(path)
+    fig.savefig(path, dpi=dpi, format="png")
+    return path

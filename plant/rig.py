@@ -1,0 +1,81 @@
+"""The test rig: periodic experiments on the plant FMU, as on the paper's laboratory set-up.
+
+The mount is at rest; the excitation drives the two position-loop setpoints either in common
+mode (both equal: translation) or in differential mode (opposite: rotation); the two
+accelerometers are recorded. The pipeline sees only these inputs and outputs, never the
+plant's equations. Experiments are independent and run in parallel processes.
+"""
+
+from __future__ import annotations
+
+import os
+from concurrent.futures import ProcessPoolExecutor
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Mapping, Sequence
+
+import numpy as np
+
+from plant.simulate import simulate_plant
+
+# setpoint direction per mode: (u_left, u_right) = excitation * direction
+MODES = {"common": (1.0, 1.0), "differential": (-1.0, 1.0)}
+
+
+@dataclass(frozen=True)
+class Experiment:
+    """One periodic experiment: inputs and outputs sampled at fs_hz, n_periods periods."""
+
+    excitation: str
+    mode: str
+    u: np.ndarray  # (n_samples, 2): u_left, u_right [m], held over each sample
+    a: np.ndarray  # (n_samples, 2): a_left, a_right [m/s2] at the sample instants
+    fs_hz: float
+    n_per_period: int
+    parameters: Mapping[str, Any] = field(default_factory=dict)
+
+    @property
+    def n_periods(self) -> int:
+        return self.u.shape[0] // self.n_per_period
+
+
+def run_experiment(fmu_path: str | Path, name: str, period: np.ndarray, fs_hz: float, mode: str, n_periods: int,
+                   parameters: Mapping[str, Any] | None = None) -> Experiment:
+    """Repeat one excitation period ``n_periods`` times on the plant in ``mode``.
+
+    Parameters
+    ----------
+    period : one period of the excitation [m], sampled at ``fs_hz`` (the communication rate)
+    mode : ``"common"`` or ``"differential"``
+    parameters : plant parameter overrides
+    """
+    if mode not in MODES:
+        raise ValueError(f"mode must be one of {sorted(MODES)}, not {mode!r}")
+    signal = np.tile(np.asarray(period, dtype=float), n_periods)
+    t = np.arange(signal.size) / fs_hz
+    direction = MODES[mode]
+    result = simulate_plant(fmu_path, t, {"u_left": direction[0] * signal, "u_right": direction[1] * signal},
+                            parameters, outputs=["a_left", "a_right"])
+    u = np.column_stack([direction[0] * signal, direction[1] * signal])
+    a = np.column_stack([result["a_left"], result["a_right"]])
+    return Experiment(name, mode, u, a, fs_hz, len(period), dict(parameters or {}))
+
+
+def _run(job: tuple) -> Experiment:
+    return run_experiment(*job)
+
+
+def run_experiments(fmu_path: str | Path, excitations: Sequence[tuple[str, np.ndarray]], fs_hz: float,
+                    modes: Sequence[str], n_periods: int, parameters: Mapping[str, Any] | None = None,
+                    workers: int | None = None) -> list[Experiment]:
+    """Every excitation in every mode, ``workers`` processes at a time (default: the CPU count).
+
+    Returns the experiments in the order (excitation, mode) of the arguments.
+    """
+    jobs = [(str(fmu_path), name, period, fs_hz, mode, n_periods, dict(parameters or {}))
+            for name, period in excitations for mode in modes]
+    workers = workers or os.cpu_count() or 1
+    if workers == 1 or len(jobs) == 1:
+        return [_run(job) for job in jobs]
+    with ProcessPoolExecutor(max_workers=min(workers, len(jobs))) as pool:
+        return list(pool.map(_run, jobs))
