@@ -461,10 +461,12 @@ def _stable_ls(
             cols.append((-P * e[-1] / (p + e[-1]))[:, None])
         return _stack(-w[:, None] * np.concatenate(cols, axis=1))
 
-    sol = scipy.optimize.least_squares(
-        fun, np.concatenate([b0, phi0]), jac=jac, method="lm", x_scale="jac",
-        ftol=1e-12, xtol=1e-12, gtol=1e-12, max_nfev=max_nfev,
-    )
+    # trial steps of the factor parameters may overflow exp(); the solver rejects those steps
+    with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
+        sol = scipy.optimize.least_squares(
+            fun, np.concatenate([b0, phi0]), jac=jac, method="lm", x_scale="jac",
+            ftol=1e-12, xtol=1e-12, gtol=1e-12, max_nfev=max_nfev,
+        )
     den = _den_from_factors(sol.x[nb:], n)
     theta = np.concatenate([sol.x[:nb], den[1:]])
     return theta, sol

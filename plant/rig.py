@@ -9,12 +9,14 @@ plant's equations. Experiments are independent and run in parallel processes.
 from __future__ import annotations
 
 import os
-from concurrent.futures import ProcessPoolExecutor
+import sys
+from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Mapping, Sequence
 
 import numpy as np
+from tqdm import tqdm
 
 from plant.simulate import simulate_plant
 
@@ -67,15 +69,28 @@ def _run(job: tuple) -> Experiment:
 
 def run_experiments(fmu_path: str | Path, excitations: Sequence[tuple[str, np.ndarray]], fs_hz: float,
                     modes: Sequence[str], n_periods: int, parameters: Mapping[str, Any] | None = None,
-                    workers: int | None = None) -> list[Experiment]:
+                    workers: int | None = None, progress: bool | None = False) -> list[Experiment]:
     """Every excitation in every mode, ``workers`` processes at a time (default: the CPU count).
 
-    Returns the experiments in the order (excitation, mode) of the arguments.
+    Returns the experiments in the order (excitation, mode) of the arguments; ``progress``
+    shows a bar of finished experiments (None: only on a terminal).
     """
     jobs = [(str(fmu_path), name, period, fs_hz, mode, n_periods, dict(parameters or {}))
             for name, period in excitations for mode in modes]
     workers = workers or os.cpu_count() or 1
-    if workers == 1 or len(jobs) == 1:
-        return [_run(job) for job in jobs]
-    with ProcessPoolExecutor(max_workers=min(workers, len(jobs))) as pool:
-        return list(pool.map(_run, jobs))
+    bar = tqdm(total=len(jobs), unit="experiment", disable=(None if progress is None else not progress),
+               file=sys.stderr)
+    try:
+        if workers == 1 or len(jobs) == 1:
+            results = []
+            for job in jobs:
+                results.append(_run(job))
+                bar.update()
+            return results
+        with ProcessPoolExecutor(max_workers=min(workers, len(jobs))) as pool:
+            futures = [pool.submit(_run, job) for job in jobs]
+            for _ in as_completed(futures):
+                bar.update()
+            return [f.result() for f in futures]
+    finally:
+        bar.close()

@@ -1,6 +1,7 @@
 """``sprayboom``: the command line.
 
     sprayboom run --out DIR                      the main job
+    sprayboom identify --out DIR [--fmu BoomPlant.fmu] [--set parameter=value ...]
     sprayboom simulate SYSTEM.ssp --stop-time T --step-size H --output result.csv
                       [--set Component.variable=value ...] [--input file.csv]
 """
@@ -60,6 +61,37 @@ def simulate_command(args: argparse.Namespace) -> int:
     return 0
 
 
+def identify_command(args: argparse.Namespace) -> int:
+    from dataclasses import replace
+
+    from controller.identify import (IdentificationSettings, identify, order_tables, plot_identification,
+                                     summary_table, write_model)
+    from fmubuild.build import build_model
+
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    fmu = args.fmu or build_model("BoomPlant", out / "fmus", (2,))[0]
+    settings = IdentificationSettings()
+    overrides = {k: v for k, v in (("period_s", args.period_s), ("n_periods", args.periods), ("rms_m", args.rms_m),
+                                   ("workers", args.workers)) if v is not None}
+    if args.band:
+        overrides["band_hz"] = tuple(args.band)
+    settings = replace(settings, **overrides)
+    parameters = {k.split(".", 1)[-1]: v for k, v in _assignments(
+        [a if "." in a.split("=")[0] else f"BoomPlant.{a}" for a in (args.set or [])]).items()}
+    print(f"identifying {fmu}: 4 excitations x 2 modes, {settings.n_periods} + {settings.n_extra_periods} periods "
+          f"of {settings.period_s:g} s at {settings.fs_hz:g} Hz, band {settings.band_hz[0]:g}-{settings.band_hz[1]:g} Hz, "
+          f"{settings.rms_m * 1e3:g} mm RMS")
+    ident = identify(fmu, settings, parameters, progress=None)
+    model = write_model(ident, out / "identified_model.json")
+    figure = plot_identification(ident, out / "identification.png")
+    report = out / "identification.md"
+    report.write_text(f"# Identification\n\n{summary_table(ident)}\n\n{order_tables(ident)}\n", encoding="utf-8")
+    print(summary_table(ident))
+    print(f"wrote {model}, {figure}, {report} ({ident.wall_s:.1f} s)")
+    return 0
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="sprayboom", description=__doc__,
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -77,6 +109,15 @@ def main(argv: list[str] | None = None) -> int:
     sim.add_argument("--record", action="append", metavar="Component.variable",
                      help="variable to record (repeatable; default: all outputs)")
     sim.add_argument("--scheme", choices=SCHEMES, default="gauss-seidel")
+    ident = commands.add_parser("identify", help="identify the plant FMU (paper section 3)")
+    ident.add_argument("--out", type=Path, required=True, help="output folder")
+    ident.add_argument("--fmu", type=Path, help="BoomPlant.fmu (default: build one into OUT/fmus)")
+    ident.add_argument("--set", action="append", metavar="parameter=value", help="plant parameter value")
+    ident.add_argument("--period-s", type=float, help="excitation period [s]")
+    ident.add_argument("--periods", type=int, help="steady periods used")
+    ident.add_argument("--rms-m", type=float, help="excitation RMS [m]")
+    ident.add_argument("--band", type=float, nargs=2, metavar=("F_MIN", "F_MAX"), help="excited band [Hz]")
+    ident.add_argument("--workers", type=int, help="parallel processes")
     args = parser.parse_args(argv)
     try:
         if args.command == "run":
@@ -85,6 +126,8 @@ def main(argv: list[str] | None = None) -> int:
             summary = run_main_job(args.out)
             print(f"results in {args.out}: {', '.join(sorted(summary))}")
             return 0
+        if args.command == "identify":
+            return identify_command(args)
         return simulate_command(args)
     except (SystemDescriptionError, FMUError, FileNotFoundError, ValueError) as exc:
         print(f"sprayboom: error: {exc}", file=sys.stderr)

@@ -1,0 +1,339 @@
+"""The identification pipeline (the paper's section 3) run on the plant FMU as on the lab rig.
+
+1. Four periodic excitations (:func:`controller.excitation.standard_excitations`): a periodic
+   random sequence, a periodic swept sine, a random-phase and a Schroeder multisine.
+2. Each in common mode (translation) and differential mode (rotation) on the plant with the
+   mount at rest (:mod:`plant.rig`); transient periods are dropped by the steady-state test of
+   :func:`controller.frf.measure_frf`, 15 steady periods are kept.
+3. Per excitation and channel FRF_EV = mean Y / mean X (modal signals v = V^T u, sigma = U^T a);
+   FRF_EVa = their mean, the spread between them the measure of nonlinear distortion.
+4. The full 2x2 FRF of each excitation from its common and differential experiments, and the
+   decoupling U^T G V with its off-diagonal ratio.
+5. A rational fit per channel (:func:`controller.fit.fit_rational`: Levy, Sanathanan-Koerner,
+   Levenberg-Marquardt), 5th order for translation and 4th for rotation, and an order table.
+
+The pipeline sees only the FMU's inputs and outputs.
+"""
+
+from __future__ import annotations
+
+import json
+import platform
+import time
+from dataclasses import asdict, dataclass, field
+from datetime import datetime, timezone
+from importlib import metadata
+from pathlib import Path
+from typing import Any, Mapping
+
+import numpy as np
+
+from controller.excitation import Excitation, standard_excitations
+from controller.fit import OrderRow, RationalFit, fit_rational, format_order_table, order_table
+from controller.frf import (FRF, AveragedFRF, Decoupled, average_frf, decouple, measure_frf, measure_frf_matrix,
+                            to_modal)
+from plant.parameters import check_parameters, default_parameters
+from plant.rig import Experiment, run_experiments
+
+CHANNELS = ("translation", "rotation")
+MODEL_FORMAT = "sprayboom-identified-model"
+
+
+@dataclass(frozen=True)
+class IdentificationSettings:
+    """How the plant is excited, measured and fitted (defaults and their reasons).
+
+    band_hz : excited band [Hz]. From a decade below the boom's rotation mode (about 0.7 Hz)
+        to 10 Hz, above the valves' 8 Hz; above that the setpoints barely move the boom and
+        the lines would carry mostly distortion.
+    fs_hz : sample rate = communication rate [Hz]; 1 kHz, the controller's rate.
+    period_s : one period [s]; 20 s gives 0.05 Hz lines, enough to resolve the lightly damped
+        rotation mode.
+    rms_m : RMS of the setpoint excitation [m]; 15 mm, about twice the rough track's fore-aft
+        mount motion (8 mm RMS), which the suspension's rods must counteract.
+    n_periods : steady periods used (the paper's 15).
+    n_extra_periods : periods simulated before them for the transient (about 5 time constants
+        of the slowest lightly damped mode fit in one 20 s period).
+    steady_tol : a period counts as steady when it differs from the last one by less than this
+        fraction of its RMS (stick-slip keeps periods from repeating exactly).
+    fit_orders : (translation, rotation), the paper's 5 and 4.
+    fit_band_hz : band of the fit [Hz] (default: the excited band).
+    weighting : "uncertainty" (default): each line weighted by the inverse standard deviation of
+        FRF_EVa estimated from the spread of the four FRF_EV (smoothed over neighbouring
+        lines); "none": the paper's unweighted eq. (2), which on acceleration FRFs (three
+        decades of magnitude over the band) all but ignores the low lines where control acts.
+    seed : seed of the random excitations.
+    workers : parallel processes for the experiments (default: the CPU count).
+    """
+
+    band_hz: tuple[float, float] = (0.1, 10.0)
+    fs_hz: float = 1000.0
+    period_s: float = 20.0
+    rms_m: float = 0.015
+    n_periods: int = 15
+    n_extra_periods: int = 3
+    steady_tol: float = 0.05
+    fit_orders: tuple[int, int] = (5, 4)
+    fit_band_hz: tuple[float, float] | None = (0.1, 7.0)
+    weighting: str = "uncertainty"
+    seed: int = 2003
+    workers: int | None = None
+
+    def __post_init__(self) -> None:
+        if self.weighting not in ("uncertainty", "none"):
+            raise ValueError(f"weighting must be 'uncertainty' or 'none', not {self.weighting!r}")
+        n = self.period_s * self.fs_hz
+        if abs(n - round(n)) > 1e-9 or n < 16:
+            raise ValueError(f"period_s * fs_hz = {n!r} must be an integer number of samples >= 16")
+
+    @property
+    def n_samples(self) -> int:
+        return int(round(self.period_s * self.fs_hz))
+
+
+@dataclass(frozen=True)
+class Channel:
+    """Translation or rotation: the four FRF_EV, FRF_EVa, the fit and the order table."""
+
+    name: str
+    frfs: tuple[FRF, ...]
+    average: AveragedFRF
+    fit: RationalFit
+    weights: np.ndarray
+    orders: tuple[OrderRow, ...]
+
+    def spread_median(self, band_hz: tuple[float, float] | None = None) -> float:
+        f = self.average.frequencies_hz
+        inside = np.ones(f.size, bool) if band_hz is None else (f >= band_hz[0]) & (f <= band_hz[1])
+        return float(np.median(self.average.spread[inside]))
+
+
+@dataclass(frozen=True)
+class Identification:
+    settings: IdentificationSettings
+    plant_parameters: Mapping[str, Any]
+    excitations: tuple[Excitation, ...]
+    translation: Channel
+    rotation: Channel
+    decoupled: tuple[Decoupled, ...]  # per excitation
+    decoupled_average: Decoupled  # of the mean 2x2 FRF
+    wall_s: float = 0.0
+    fmu: str = ""
+
+    def channel(self, name: str) -> Channel:
+        return {"translation": self.translation, "rotation": self.rotation}[name]
+
+    def decoupling_ratio(self, band_hz: tuple[float, float], statistic: str = "median") -> float:
+        """Off-diagonal over diagonal of U^T G V of the mean 2x2 FRF, over ``band_hz``."""
+        d = self.decoupled_average
+        inside = (d.frequencies_hz >= band_hz[0]) & (d.frequencies_hz <= band_hz[1])
+        values = d.ratio[inside]
+        return float(np.median(values) if statistic == "median" else np.max(values))
+
+
+def _smoothed(values: np.ndarray, half_width: int) -> np.ndarray:
+    """Running median over +-half_width lines (a robust local level of the spread)."""
+    out = np.empty_like(values)
+    for k in range(values.size):
+        out[k] = np.median(values[max(0, k - half_width): k + half_width + 1])
+    return out
+
+
+def fit_weights(average: AveragedFRF, half_width: int = 5) -> np.ndarray:
+    """1 / standard deviation of FRF_EVa per line, from the spread of its members.
+
+    The standard deviation of a mean of M values is their RMS deviation / sqrt(M - 1). A line's
+    spread is taken as at least the running median of its neighbours' (so that a line where the
+    members agree by chance does not take all the weight) and at least its own (so that a line
+    where one member spikes does not pull the fit).
+    """
+    m = len(average.members)
+    own = np.asarray(average.spread, dtype=float)
+    spread = np.maximum.reduce([own, _smoothed(own, half_width), np.asarray(average.noise_spread)])
+    std = np.abs(average.frf.values) * spread / np.sqrt(m - 1)
+    return 1.0 / np.maximum(std, 1e-12 * np.abs(average.frf.values).max())
+
+
+def _channel(name: str, frfs: list[FRF], order: int, settings: IdentificationSettings) -> Channel:
+    average = average_frf(frfs, name=f"FRF_EVa {name}")
+    f, sigma = average.frequencies_hz, average.frf.values
+    weights = fit_weights(average) if settings.weighting == "uncertainty" else np.ones(f.size)
+    band = settings.fit_band_hz
+    fit = fit_rational(f, sigma, order, weights=weights, band_hz=band)  # unstable: UnstableFitError
+    rows = order_table(f, sigma, orders=range(2, 9), weights=weights, band_hz=band)
+    return Channel(name, tuple(frfs), average, fit, weights, tuple(rows))
+
+
+def run_identification_experiments(fmu_path: str | Path, settings: IdentificationSettings,
+                                   parameters: Mapping[str, Any] | None = None, progress: bool | None = False
+                                   ) -> tuple[list[Excitation], list[Experiment]]:
+    excitations = standard_excitations(settings.band_hz, settings.n_samples, settings.fs_hz, settings.rms_m,
+                                       settings.seed)
+    experiments = run_experiments(fmu_path, [(e.name, e.signal) for e in excitations], settings.fs_hz,
+                                  ("common", "differential"), settings.n_periods + settings.n_extra_periods,
+                                  parameters, settings.workers, progress)
+    return excitations, experiments
+
+
+def identify(fmu_path: str | Path, settings: IdentificationSettings = IdentificationSettings(),
+             parameters: Mapping[str, Any] | None = None, progress: bool | None = False) -> Identification:
+    """Run the experiments on the plant FMU and identify both channels.
+
+    Parameters
+    ----------
+    fmu_path : BoomPlant.fmu (FMI 2 or 3)
+    settings : see :class:`IdentificationSettings`
+    parameters : plant parameter overrides (the "rig" the pipeline is run on)
+    progress : progress bar of the experiments (None: only on a terminal)
+    """
+    start = time.perf_counter()
+    parameters = check_parameters(parameters or {})
+    excitations, experiments = run_identification_experiments(fmu_path, settings, parameters, progress)
+    by_key = {(x.excitation, x.mode): x for x in experiments}
+    n, fs = settings.n_samples, settings.fs_hz
+    frfs: dict[str, list[FRF]] = {"translation": [], "rotation": []}
+    decoupled = []
+    matrices = []
+    for e in excitations:
+        common, differential = by_key[(e.name, "common")], by_key[(e.name, "differential")]
+        for channel, experiment, column in (("translation", common, 0), ("rotation", differential, 1)):
+            v = to_modal(experiment.u)[:, column]  # v = V^T u: sqrt(2) times the excitation
+            sigma = to_modal(experiment.a)[:, column]  # sigma = U^T a
+            frfs[channel].append(measure_frf(v, sigma, n, e.lines, fs, tol=settings.steady_tol,
+                                             min_periods=settings.n_periods, max_periods=settings.n_periods,
+                                             name=f"{e.name} {channel}"))
+        g = measure_frf_matrix([common.u, differential.u], [common.a, differential.a], n, e.lines, fs,
+                               tol=settings.steady_tol, min_periods=settings.n_periods,
+                               max_periods=settings.n_periods, name=f"G {e.name}")
+        matrices.append(g)
+        decoupled.append(decouple(g))
+    common_lines = matrices[0].lines
+    for g in matrices[1:]:
+        common_lines = np.intersect1d(common_lines, g.lines)
+    mean_g = np.mean([g.values[np.isin(g.lines, common_lines)] for g in matrices], axis=0)
+    average_decoupled = decouple(mean_g)
+    average_decoupled = Decoupled(average_decoupled.values, average_decoupled.row_ratio,
+                                  common_lines * fs / n, common_lines, "mean G")
+    translation = _channel("translation", frfs["translation"], settings.fit_orders[0], settings)
+    rotation = _channel("rotation", frfs["rotation"], settings.fit_orders[1], settings)
+    return Identification(settings, {**default_parameters(), **parameters}, tuple(excitations), translation,
+                          rotation, tuple(decoupled), average_decoupled, time.perf_counter() - start, str(fmu_path))
+
+
+# ---------------------------------------------------------------- reporting
+
+
+def software_versions() -> dict[str, str]:
+    versions = {"python": platform.python_version()}
+    for package in ("sprayboom", "numpy", "scipy", "fmpy", "control", "slycot"):
+        try:
+            versions[package] = metadata.version(package)
+        except metadata.PackageNotFoundError:
+            versions[package] = "not installed"
+    return versions
+
+
+def _complex_list(values: np.ndarray) -> list[list[float]]:
+    return [[float(v.real), float(v.imag)] for v in np.asarray(values)]
+
+
+def model_document(ident: Identification) -> dict[str, Any]:
+    """The identified model as a JSON-ready dict (see :func:`write_model`)."""
+    channels = {}
+    for name in CHANNELS:
+        ch = ident.channel(name)
+        fit = ch.fit
+        channels[name] = {
+            "order": fit.order,
+            "numerator": fit.numerator.tolist(),  # highest power first, s in rad/s
+            "denominator": fit.denominator.tolist(),
+            "poles_rad_s": _complex_list(fit.poles),
+            "zeros_rad_s": _complex_list(fit.zeros),
+            "fit_error": fit.fit_error,
+            "max_line_error": fit.max_error,
+            "stable": bool(fit.stable),
+            "band_hz": list(fit.band_hz),
+            "spread_median": ch.spread_median(),
+            "frequencies_hz": ch.average.frequencies_hz.tolist(),
+            "frf_eva": _complex_list(ch.average.frf.values),
+            "frf_ev": {f.name: _complex_list(f.values) for f in ch.average.members},
+            "weights": ch.weights.tolist(),
+        }
+    return {
+        "format": MODEL_FORMAT,
+        "version": 1,
+        "model": "P(s) = B(s)/A(s) from the modal setpoint v = V^T u [m] to sigma = U^T a [m/s2]",
+        "channels": channels,
+        "decoupling_ratio_median": {
+            f"{lo:g}-{hi:g} Hz": ident.decoupling_ratio((lo, hi)) for lo, hi in ((0.3, 5.0), (0.1, 10.0))},
+        "excitations": [{"name": e.name, "kind": e.kind, "rms_m": e.rms, "crest_factor": e.crest_factor,
+                         "lines": len(e.lines), "band_hz": list(e.band_hz)} for e in ident.excitations],
+        "settings": {k: (list(v) if isinstance(v, tuple) else v) for k, v in asdict(ident.settings).items()},
+        "plant_parameters": dict(ident.plant_parameters),
+        "plant_fmu": ident.fmu,
+        "software": software_versions(),
+        "date": datetime.now(timezone.utc).strftime("%Y-%m-%dT%H:%M:%SZ"),
+        "wall_s": ident.wall_s,
+    }
+
+
+def write_model(ident: Identification, path: str | Path) -> Path:
+    path = Path(path)
+    path.write_text(json.dumps(model_document(ident), indent=1) + "\n", encoding="utf-8")
+    return path
+
+
+def summary_table(ident: Identification) -> str:
+    """Short Markdown table: fit errors, poles, spread, decoupling."""
+    lines = ["| channel | order | fit error | stable | poles [Hz (damping)] | FRF_EV spread (median) |",
+             "|---|---|---|---|---|---|"]
+    for name in CHANNELS:
+        ch = ident.channel(name)
+        poles = sorted((p for p in ch.fit.poles if p.imag >= 0), key=abs)
+        text = ", ".join(f"{abs(p) / 2 / np.pi:.2f} ({-p.real / abs(p):.2f})" for p in poles)
+        lines.append(f"| {name} | {ch.fit.order} | {ch.fit.fit_error:.3f} | {'yes' if ch.fit.stable else 'NO'} | "
+                     f"{text} | {ch.spread_median():.3f} |")
+    lines.append("")
+    lines.append(f"Decoupling ratio (off-diagonal / diagonal of U^T G V, median): "
+                 f"{ident.decoupling_ratio((0.3, 5.0)):.3f} in 0.3-5 Hz, "
+                 f"{ident.decoupling_ratio((0.1, 10.0)):.3f} over the band.")
+    return "\n".join(lines)
+
+
+def order_tables(ident: Identification) -> str:
+    return "\n\n".join(f"Order selection, {name}:\n\n{format_order_table(ident.channel(name).orders)}"
+                       for name in CHANNELS)
+
+
+def plot_identification(ident: Identification, path: str | Path) -> Path:
+    """Fig. 2 of the paper: the four FRF_EV, FRF_EVa and the fit, magnitude and phase."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(2, 2, figsize=(12, 7.5), sharex=True)
+    for j, name in enumerate(CHANNELS):
+        ch = ident.channel(name)
+        f = ch.average.frequencies_hz
+        for member in ch.average.members:
+            axes[0, j].loglog(f, np.abs(member.values), lw=0.5, alpha=0.6, label=member.name.split(" ")[0])
+            axes[1, j].semilogx(f, np.degrees(np.angle(member.values)), lw=0.5, alpha=0.6)
+        axes[0, j].loglog(f, np.abs(ch.average.frf.values), "k", lw=1.4, label="FRF_EVa")
+        axes[1, j].semilogx(f, np.degrees(np.angle(ch.average.frf.values)), "k", lw=1.4)
+        model = ch.fit.response(f)
+        axes[0, j].loglog(f, np.abs(model), "r--", lw=1.4, label=f"fit, order {ch.fit.order}")
+        axes[1, j].semilogx(f, np.degrees(np.angle(model)), "r--", lw=1.4)
+        axes[0, j].set_title(f"{name}: sigma/v (fit error {ch.fit.fit_error:.3f})")
+        axes[0, j].set_ylabel("|FRF| [m/s2 per m]")
+        axes[1, j].set_ylabel("phase [deg]")
+        axes[1, j].set_xlabel("frequency [Hz]")
+        axes[1, j].set_ylim(-180, 180)
+        axes[0, j].grid(True, which="both", alpha=0.3)
+        axes[1, j].grid(True, which="both", alpha=0.3)
+    axes[0, 0].legend(fontsize=7, loc="lower right")
+    fig.suptitle("Identification on the plant FMU (four periodic excitations, 15 periods each)")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return Path(path)
