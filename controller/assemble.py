@@ -1,4 +1,4 @@
-"""MIMO assembly, discretisation and the design file of the BoomController.
+"""MIMO assembly and discretisation of the BoomController; what goes into its design file.
 
 Paper eq. (1): ``G = U diag(sigma_t, sigma_r) V^T`` with::
 
@@ -27,11 +27,8 @@ model given in continuous time is discretised with a zero-order hold for the loo
 from __future__ import annotations
 
 import datetime as _dt
-import json
 import math
-import platform
 from dataclasses import dataclass
-from pathlib import Path
 from typing import Any, Mapping
 
 import control as ct
@@ -39,13 +36,11 @@ import numpy as np
 import scipy.linalg
 import scipy.signal
 
+from controller.frf import U_PAPER, VT_PAPER
+from controller.provenance import software_versions
+from fmubuild.controller_design import MAX_STATES, ControllerDesign
+
 __all__ = [
-    "DesignFileError",
-    "FORMAT",
-    "VERSION",
-    "INPUTS",
-    "OUTPUTS",
-    "MAX_ORDER",
     "U",
     "V",
     "DiscreteController",
@@ -56,31 +51,11 @@ __all__ = [
     "discretise_controller",
     "check_loop",
     "channel_provenance",
-    "software_versions",
-    "design_document",
-    "validate_design",
-    "write_design",
-    "read_design",
-    "controller_from_design",
+    "to_controller_design",
 ]
 
-FORMAT = "sprayboom-controller-design"
-VERSION = 1
-INPUTS = ("a_left", "a_right")
-OUTPUTS = ("u_left", "u_right")
-MAX_ORDER = 64  # the controller FMU's fixed state array
-
-_R2 = 1.0 / math.sqrt(2.0)
-U = np.array([[1.0, -1.0], [1.0, 1.0]]) * _R2
-V = np.array([[1.0, 1.0], [-1.0, 1.0]]).T * _R2  # V from the paper's V^T
-
-
-class DesignFileError(ValueError):
-    """A design document is malformed; ``field`` names the offending key."""
-
-    def __init__(self, field: str, message: str) -> None:
-        super().__init__(f"design field {field!r}: {message}")
-        self.field = field
+U = U_PAPER
+V = VT_PAPER.T  # V from the paper's V^T
 
 
 # --------------------------------------------------------------------------------------------
@@ -215,8 +190,8 @@ def discretise_controller(k_t: ct.LTI, k_r: ct.LTI, Ts: float,
         Tustin pre-warping frequency [Hz].
     """
     K = assemble_mimo(k_t, k_r)
-    if K.nstates > MAX_ORDER:
-        raise ValueError(f"controller order {K.nstates} exceeds {MAX_ORDER}")
+    if K.nstates > MAX_STATES:
+        raise ValueError(f"controller order {K.nstates} exceeds the FMU's {MAX_STATES} states")
     Kd = tustin(-K, Ts, prewarp_hz)
     n = Kd.nstates
     return DiscreteController(A=np.asarray(Kd.A, float).reshape(n, n),
@@ -320,15 +295,6 @@ def check_loop(controller: DiscreteController | ct.StateSpace, plant: ct.LTI, *,
 # --------------------------------------------------------------------------------------------
 
 
-def software_versions() -> dict[str, str]:
-    """Versions of the packages the design depends on."""
-    import slycot
-
-    return {"python": platform.python_version(), "numpy": np.__version__,
-            "scipy": scipy.__version__, "control": ct.__version__,
-            "slycot": getattr(slycot, "__version__", "unknown")}
-
-
 def _poly(sys: ct.LTI) -> dict[str, list[float]]:
     tf = ct.tf(sys)
     return {"num": [float(v) for v in np.atleast_1d(tf.num[0][0])],
@@ -354,17 +320,12 @@ def channel_provenance(design: Any) -> dict[str, Any]:
     }
 
 
-def _matrix(a: np.ndarray) -> list[list[float]]:
-    return [[float(v) for v in row] for row in np.asarray(a, float)]
+def to_controller_design(controller: DiscreteController,
+                         provenance: Mapping[str, Any] | None = None) -> ControllerDesign:
+    """The design file's content (:mod:`fmubuild.controller_design`) for the BoomController FMU.
 
-
-def design_document(controller: DiscreteController,
-                    provenance: Mapping[str, Any] | None = None) -> dict[str, Any]:
-    """Dict of the design file (JSON-ready) for the BoomController FMU.
-
-    Keys: ``format``, ``version``, ``Ts`` [s], ``inputs``, ``outputs``, ``A``, ``B``, ``C``,
-    ``D`` (lists of rows; FMU convention ``u = C x + D y``), ``provenance`` (free dict; this
-    function adds ``convention``, ``discretisation``, ``software`` and ``date`` unless given).
+    The provenance gets ``convention``, ``discretisation``, ``software`` and ``date`` unless
+    ``provenance`` gives them.
     """
     prov: dict[str, Any] = {
         "convention": "x[k+1] = A x[k] + B y[k], u[k] = C x[k] + D y[k]; realises -K with "
@@ -374,124 +335,5 @@ def design_document(controller: DiscreteController,
         "date": _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds"),
     }
     prov.update(dict(provenance or {}))
-    n = controller.order
-    doc = {
-        "format": FORMAT, "version": VERSION, "Ts": float(controller.Ts),
-        "inputs": list(INPUTS), "outputs": list(OUTPUTS),
-        "A": _matrix(controller.A) if n else [],
-        "B": _matrix(controller.B) if n else [],
-        "C": _matrix(controller.C) if n else [[], []],
-        "D": _matrix(controller.D), "provenance": prov,
-    }
-    validate_design(doc)
-    return doc
-
-
-def _as_matrix(doc: Mapping[str, Any], key: str, rows: int | None, cols: int | None
-               ) -> np.ndarray:
-    val = doc[key]
-    if not isinstance(val, list) or not all(isinstance(r, list) for r in val):
-        if isinstance(val, list) and len(val) == 0:
-            return np.zeros((0, cols if cols is not None else 0))
-        raise DesignFileError(key, "must be a list of rows (lists of numbers)")
-    if val and len({len(r) for r in val}) != 1:
-        raise DesignFileError(key, "rows have different lengths")
-    for r in val:
-        for v in r:
-            if isinstance(v, bool) or not isinstance(v, (int, float)):
-                raise DesignFileError(key, f"non-numeric entry {v!r}")
-    arr = np.array(val, dtype=float).reshape(len(val), len(val[0]) if val else
-                                             (cols if cols is not None else 0))
-    if not np.all(np.isfinite(arr)):
-        raise DesignFileError(key, "contains non-finite values")
-    if (rows is not None and arr.shape[0] != rows) or (cols is not None and arr.shape[1] != cols):
-        raise DesignFileError(key, f"shape {arr.shape}, expected "
-                                   f"({rows if rows is not None else 'n'}, "
-                                   f"{cols if cols is not None else 'n'})")
-    return arr
-
-
-def validate_design(doc: Any) -> dict[str, Any]:
-    """Check a design document; return it with numpy matrices under ``"matrices"``
-    (a new dict; ``doc`` is not modified).
-
-    Raises
-    ------
-    DesignFileError
-        Naming the first bad field: missing key, wrong format/version, ``Ts`` not a finite
-        number > 0, inputs/outputs not the FMU's, matrices of the wrong shape or with
-        non-finite entries, order > 64, provenance not a dict.
-    """
-    if not isinstance(doc, Mapping):
-        raise DesignFileError("<document>", f"must be a JSON object, got {type(doc).__name__}")
-    for key in ("format", "version", "Ts", "inputs", "outputs", "A", "B", "C", "D",
-                "provenance"):
-        if key not in doc:
-            raise DesignFileError(key, "missing")
-    if doc["format"] != FORMAT:
-        raise DesignFileError("format", f"expected {FORMAT!r}, got {doc['format']!r}")
-    if isinstance(doc["version"], bool) or doc["version"] != VERSION:
-        raise DesignFileError("version", f"expected {VERSION}, got {doc['version']!r}")
-    Ts = doc["Ts"]
-    if isinstance(Ts, bool) or not isinstance(Ts, (int, float)) or not math.isfinite(Ts) \
-            or Ts <= 0:
-        raise DesignFileError("Ts", f"must be a finite number > 0 [s], got {Ts!r}")
-    for key, expected in (("inputs", INPUTS), ("outputs", OUTPUTS)):
-        if not isinstance(doc[key], list) or doc[key] != list(expected):
-            raise DesignFileError(key, f"expected {list(expected)}, got {doc[key]!r}")
-    A = _as_matrix(doc, "A", None, None)
-    n = A.shape[0]
-    if A.shape[1] != n:
-        raise DesignFileError("A", f"must be square, shape {A.shape}")
-    if n > MAX_ORDER:
-        raise DesignFileError("A", f"order {n} exceeds the FMU's maximum {MAX_ORDER}")
-    B = _as_matrix(doc, "B", n, 2) if n else np.zeros((0, 2))
-    if not n and doc["B"] not in ([],):
-        raise DesignFileError("B", "must be [] for a static controller")
-    C = _as_matrix(doc, "C", 2, n)
-    D = _as_matrix(doc, "D", 2, 2)
-    if not isinstance(doc["provenance"], Mapping):
-        raise DesignFileError("provenance", "must be an object")
-    out = dict(doc)
-    out["matrices"] = {"A": A, "B": B, "C": C, "D": D}
-    return out
-
-
-def write_design(path: str | Path, doc: Mapping[str, Any]) -> Path:
-    """Validate and write the design document as JSON (strict: no NaN/Infinity)."""
-    validate_design(doc)
-    path = Path(path)
-    clean = {k: v for k, v in doc.items() if k != "matrices"}
-    path.write_text(json.dumps(clean, indent=2, allow_nan=False, default=_json_default) + "\n",
-                    encoding="utf-8")
-    return path
-
-
-def _json_default(obj: Any) -> Any:
-    if isinstance(obj, np.generic):
-        return obj.item()
-    if isinstance(obj, np.ndarray):
-        return obj.tolist()
-    raise TypeError(f"not JSON serialisable: {type(obj).__name__}")
-
-
-def read_design(path: str | Path) -> dict[str, Any]:
-    """Read and validate a design file; returns the document plus ``"matrices"`` (numpy).
-
-    Raises
-    ------
-    DesignFileError
-        Unreadable JSON (field ``"<file>"``) or a bad field (see :func:`validate_design`).
-    """
-    try:
-        doc = json.loads(Path(path).read_text(encoding="utf-8"))
-    except json.JSONDecodeError as exc:
-        raise DesignFileError("<file>", f"not valid JSON: {exc}") from exc
-    return validate_design(doc)
-
-
-def controller_from_design(doc: Mapping[str, Any]) -> ct.StateSpace:
-    """Discrete StateSpace (FMU convention u = C x + D y) from a validated document."""
-    v = validate_design(doc)
-    m = v["matrices"]
-    return ct.ss(m["A"], m["B"], m["C"], m["D"], float(v["Ts"]))
+    return ControllerDesign(float(controller.Ts), np.asarray(controller.A, float), np.asarray(controller.B, float),
+                            np.asarray(controller.C, float), np.asarray(controller.D, float), prov)

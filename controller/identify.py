@@ -18,11 +18,9 @@ The pipeline sees only the FMU's inputs and outputs.
 from __future__ import annotations
 
 import json
-import platform
 import time
 from dataclasses import asdict, dataclass, field
 from datetime import datetime, timezone
-from importlib import metadata
 from pathlib import Path
 from typing import Any, Mapping
 
@@ -32,6 +30,7 @@ from controller.excitation import Excitation, standard_excitations
 from controller.fit import OrderRow, RationalFit, fit_rational, format_order_table, order_table
 from controller.frf import (FRF, AveragedFRF, Decoupled, average_frf, decouple, measure_frf, measure_frf_matrix,
                             to_modal)
+from controller.provenance import software_versions
 from plant.parameters import check_parameters, default_parameters
 from plant.rig import Experiment, run_experiments
 
@@ -221,16 +220,6 @@ def identify(fmu_path: str | Path, settings: IdentificationSettings = Identifica
 
 
 # ---------------------------------------------------------------- reporting
-
-
-def software_versions() -> dict[str, str]:
-    versions = {"python": platform.python_version()}
-    for package in ("sprayboom", "numpy", "scipy", "fmpy", "control", "slycot"):
-        try:
-            versions[package] = metadata.version(package)
-        except metadata.PackageNotFoundError:
-            versions[package] = "not installed"
-    return versions
 
 
 def _complex_list(values: np.ndarray) -> list[list[float]]:

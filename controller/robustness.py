@@ -11,18 +11,23 @@ crossing *trend*. This module makes that rule explicit (:class:`SpikeRule`):
 
 * per excitation (each FRF on its own, because the spikes come from the stochastic nonlinear
   contribution of that excitation and are independent between excitations):
+  - the general trend must stay below the bound (the paper's words): the running median of
+    ``r_i`` over ``trend_window`` (7) adjacent lines must stay below 1 everywhere. A median
+    over 7 lines ignores up to 3 spikes among them but follows any model error that spans a
+    band, such as a misfitted resonance (the lines are 0.05 Hz apart at the default 20 s
+    period, so the window is 0.35 Hz wide, narrower than the boom's resonance peaks);
   - a run of ``min_run`` (3) or more *adjacent* lines (consecutive entries of the frequency
-    vector) above the bound is a trend: a model error that spans a frequency band, such as a
-    misfitted resonance, always covers several lines, while a random spike with a per-line
-    probability p gives a run of three with probability ~p^3 (1e-5 for p = 2 %);
-  - more than ``max_share`` (5 %) of the valid lines above the bound is a trend too, even if
-    scattered: so many random spikes mean the model error is at the bound's level everywhere;
+    vector) above the bound is a trend too: a random spike with a per-line probability p gives
+    a run of three with probability ~p^3 (1e-5 for p = 2 %);
+  - optionally (``max_share``, off by default) more than a fraction of all valid lines above
+    the bound counts as a trend even if scattered; the trend rule already caps the local share
+    below one half, so the default leaves a global cap out rather than choose an arbitrary one;
 * pooled over excitations: a line above the bound for ``min_coincident`` (3) or more of the
   excitations at once is not random (the paper's own argument); with 4 excitations and p = 2 %
   per line that happens by chance with probability ~3e-5 per line.
 
-Verdicts: ``"crossed"`` if any rule fires; otherwise ``"far_below"`` if ``max r_i < far_margin``
-(0.5) on all lines of all excitations (the design is conservative), else ``"robust"``.
+Verdicts: ``"crossed"`` if any rule fires; otherwise ``"far_below"`` if the trend of every
+``r_i`` stays below ``far_margin`` (0.5) (the design is conservative), else ``"robust"``.
 
 The beta iteration raises beta while the check says crossed and lowers it while it does not,
 as a bisection on log(beta); it returns the smallest beta found not to cross.
@@ -70,25 +75,33 @@ class SpikeRule:
     min_run : int
         A run of at least this many adjacent lines above the bound, in one excitation, is a
         crossing trend.
-    max_share : float
-        More than this fraction of one excitation's valid lines above the bound is a trend.
+    max_share : float | None
+        More than this fraction of one excitation's valid lines above the bound is a trend;
+        None (default) disables the rule.
+    trend_window : int | None
+        Lines of the running median that is the trend of ``|Delta| |T|`` (odd); the trend above
+        1 anywhere is a crossing. None disables the rule.
     min_coincident : int | None
         A line above the bound for at least this many excitations at once is a trend; None
         disables the rule (it cannot fire with fewer excitations than this).
     far_margin : float
-        ``max |Delta| |T|`` below this on all lines of all excitations means "far below".
+        The trend (or, without a trend rule, ``|Delta| |T|`` itself) below this on all lines of
+        all excitations means "far below".
     """
 
     min_run: int = 3
-    max_share: float = 0.05
+    max_share: float | None = None
     min_coincident: int | None = 3
     far_margin: float = 0.5
+    trend_window: int | None = 7
 
     def __post_init__(self) -> None:
         if self.min_run < 1:
             raise ValueError(f"min_run must be >= 1, got {self.min_run}")
-        if not 0.0 <= self.max_share < 1.0:
-            raise ValueError(f"max_share must lie in [0, 1), got {self.max_share}")
+        if self.max_share is not None and not 0.0 <= self.max_share < 1.0:
+            raise ValueError(f"max_share must lie in [0, 1) or be None, got {self.max_share}")
+        if self.trend_window is not None and (self.trend_window < 3 or self.trend_window % 2 == 0):
+            raise ValueError(f"trend_window must be an odd number >= 3 or None, got {self.trend_window}")
         if self.min_coincident is not None and self.min_coincident < 2:
             raise ValueError(f"min_coincident must be >= 2 or None, got {self.min_coincident}")
         if not 0.0 < self.far_margin <= 1.0:
@@ -111,6 +124,8 @@ class ExcitationStats:
     max_ratio: float
     run_rule: bool
     share_rule: bool
+    max_trend: float = 0.0
+    trend_rule: bool = False
 
 
 @dataclass(frozen=True, eq=False)
@@ -167,6 +182,11 @@ class RobustnessCheck:
     def max_share(self) -> float:
         return float(max((s.share for s in self.stats), default=0.0))
 
+    @property
+    def max_trend(self) -> float:
+        """Largest running-median ratio over all excitations."""
+        return float(max((s.max_trend for s in self.stats), default=0.0))
+
 
 def _as_named(frfs: Mapping[str, Any] | Sequence[Any]) -> dict[str, np.ndarray]:
     if isinstance(frfs, Mapping):
@@ -208,6 +228,19 @@ def _run_mask(mask: np.ndarray, min_run: int) -> np.ndarray:
     return out
 
 
+def running_median(values: np.ndarray, window: int) -> np.ndarray:
+    """Median of each valid line and its valid neighbours (``window`` valid lines, fewer at the
+    ends); invalid (NaN) lines stay NaN and are skipped, so unexcited lines do not thin it."""
+    values = np.asarray(values, dtype=float)
+    valid = np.flatnonzero(np.isfinite(values))
+    compact = values[valid]
+    half = window // 2
+    out = np.full(values.shape, np.nan)
+    for j, k in enumerate(valid):
+        out[k] = np.median(compact[max(0, j - half): j + half + 1])
+    return out
+
+
 def check_ratios(ratio: Mapping[str, np.ndarray], rule: SpikeRule = SpikeRule()
                  ) -> tuple[tuple[ExcitationStats, ...], np.ndarray, float, str]:
     """Apply the spike rule to ratios ``|Delta_i| |T|`` on common lines (NaN = invalid line).
@@ -228,18 +261,22 @@ def check_ratios(ratio: Mapping[str, np.ndarray], rule: SpikeRule = SpikeRule()
         run = longest_run(cross)
         mr = float(np.max(r[valid])) if n else 0.0
         max_ratio = max(max_ratio, mr)
+        trend = running_median(r, rule.trend_window) if rule.trend_window else r
+        mt = float(np.nanmax(trend)) if n else 0.0
         stats.append(ExcitationStats(name=name, n_lines=n, n_cross=nc, share=share,
                                      longest_run=run, max_ratio=mr,
                                      run_rule=run >= rule.min_run,
-                                     share_rule=share > rule.max_share))
+                                     share_rule=rule.max_share is not None and share > rule.max_share,
+                                     max_trend=mt,
+                                     trend_rule=rule.trend_window is not None and mt >= 1.0))
     if rule.min_coincident is not None and masks:
         counts = np.sum(np.vstack(masks), axis=0)
         coincident = np.nonzero(counts >= rule.min_coincident)[0]
     else:
         coincident = np.zeros(0, dtype=int)
-    if any(s.run_rule or s.share_rule for s in stats) or coincident.size:
+    if any(s.run_rule or s.share_rule or s.trend_rule for s in stats) or coincident.size:
         verdict = CROSSED
-    elif max_ratio < rule.far_margin:
+    elif max(s.max_trend for s in stats) < rule.far_margin:
         verdict = FAR_BELOW
     else:
         verdict = ROBUST
@@ -304,6 +341,7 @@ class IterationRow:
     max_ratio: float
     verdict: str
     note: str = ""
+    max_trend: float = float("nan")
 
 
 @dataclass(frozen=True, eq=False)
@@ -399,7 +437,7 @@ def beta_iteration(P: Any, W: Any, f_hz: np.ndarray, frfs: Mapping[str, Any] | S
         chk = robustness_check(design, f_hz, frfs, rule)
         rows.append(IterationRow(len(rows) + 1, phase, beta, design.gamma, chk.n_cross,
                                  chk.longest_run, chk.max_share, int(chk.coincident_lines.size),
-                                 chk.max_ratio, chk.verdict))
+                                 chk.max_ratio, chk.verdict, max_trend=chk.max_trend))
         if chk.crossed:
             return False
         found[beta] = (design, chk)
@@ -445,14 +483,14 @@ def beta_iteration(P: Any, W: Any, f_hz: np.ndarray, frfs: Mapping[str, Any] | S
 def iteration_table_markdown(rows: Sequence[IterationRow]) -> str:
     """Markdown table of the beta iteration."""
     head = ("| # | phase | beta | gamma | crossing lines | longest run | max share | "
-            "coincident | max abs(Delta T) | verdict |")
-    sep = "|---:|---|---:|---:|---:|---:|---:|---:|---:|---|"
+            "coincident | max trend abs(Delta T) | max abs(Delta T) | verdict |")
+    sep = "|---:|---|---:|---:|---:|---:|---:|---:|---:|---:|---|"
     lines = [head, sep]
     for r in rows:
         verdict = r.verdict + (f" ({r.note})" if r.note else "")
         lines.append(f"| {r.iteration} | {r.phase} | {r.beta:.4g} | {r.gamma:.4g} | "
                      f"{r.n_cross} | {r.longest_run} | {100 * r.max_share:.1f} % | "
-                     f"{r.n_coincident} | {r.max_ratio:.3g} | {verdict.replace('|', '/')} |")
+                     f"{r.n_coincident} | {r.max_trend:.3g} | {r.max_ratio:.3g} | {verdict.replace('|', '/')} |")
     return "\n".join(lines)
 
 

@@ -31,7 +31,11 @@ MAX_STATES = 64
 
 
 class DesignError(ValueError):
-    """A design file is malformed; the message names the file and the field."""
+    """A design file is malformed; the message names the file and the field (``.field``)."""
+
+    def __init__(self, where: str, field: str, problem: str):
+        super().__init__(f"{where}: field {field!r} {problem}")
+        self.field = field
 
 
 @dataclass(frozen=True)
@@ -61,20 +65,20 @@ def default_design_path() -> Path:
 
 def _matrix(where: str, doc: Mapping[str, Any], name: str, shape: tuple[int | None, int | None]) -> np.ndarray:
     if name not in doc:
-        raise DesignError(f"{where}: field {name!r} is missing")
+        raise DesignError(where, name, "is missing")
     value = doc[name]
     if not isinstance(value, list) or not value or not all(isinstance(row, list) for row in value):
-        raise DesignError(f"{where}: field {name!r} must be a non-empty list of rows")
+        raise DesignError(where, name, "must be a non-empty list of rows")
     if len({len(row) for row in value}) != 1:
-        raise DesignError(f"{where}: field {name!r} has rows of different lengths")
+        raise DesignError(where, name, "has rows of different lengths")
     for row in value:
         for x in row:
             if isinstance(x, bool) or not isinstance(x, (int, float)) or not math.isfinite(x):
-                raise DesignError(f"{where}: field {name!r} holds {x!r}, not a finite number")
+                raise DesignError(where, name, f"holds {x!r}, not a finite number")
     array = np.array(value, dtype=float)
     for axis, expected in enumerate(shape):
         if expected is not None and array.shape[axis] != expected:
-            raise DesignError(f"{where}: field {name!r} has shape {array.shape}, expected "
+            raise DesignError(where, name, f"has shape {array.shape}, expected "
                               f"{tuple('?' if e is None else e for e in shape)}")
     return array
 
@@ -82,29 +86,29 @@ def _matrix(where: str, doc: Mapping[str, Any], name: str, shape: tuple[int | No
 def parse_design(doc: Any, where: str = "design") -> ControllerDesign:
     """Validate a design document (the parsed JSON)."""
     if not isinstance(doc, dict):
-        raise DesignError(f"{where}: the design must be a JSON object")
+        raise DesignError(where, "<document>", "must be a JSON object")
     if doc.get("format") != FORMAT:
-        raise DesignError(f"{where}: field 'format' must be {FORMAT!r}, not {doc.get('format')!r}")
-    if doc.get("version") != VERSION:
-        raise DesignError(f"{where}: field 'version' must be {VERSION}, not {doc.get('version')!r}")
+        raise DesignError(where, "format", f"must be {FORMAT!r}, not {doc.get('format')!r}")
+    if isinstance(doc.get("version"), bool) or doc.get("version") != VERSION:
+        raise DesignError(where, "version", f"must be {VERSION}, not {doc.get('version')!r}")
     ts = doc.get("Ts")
     if isinstance(ts, bool) or not isinstance(ts, (int, float)) or not math.isfinite(ts) or ts <= 0:
-        raise DesignError(f"{where}: field 'Ts' must be a sample period > 0 s, not {ts!r}")
+        raise DesignError(where, "Ts", f"must be a sample period > 0 s, not {ts!r}")
     for name, expected in (("inputs", INPUTS), ("outputs", OUTPUTS)):
-        if tuple(doc.get(name, ())) != expected:
-            raise DesignError(f"{where}: field {name!r} must be {list(expected)}, not {doc.get(name)!r}")
+        if not isinstance(doc.get(name), list) or tuple(doc[name]) != expected:
+            raise DesignError(where, name, f"must be {list(expected)}, not {doc.get(name)!r}")
     A = _matrix(where, doc, "A", (None, None))
     n = A.shape[0]
     if A.shape != (n, n):
-        raise DesignError(f"{where}: field 'A' must be square, not {A.shape}")
+        raise DesignError(where, "A", f"must be square, not {A.shape}")
     if n > MAX_STATES:
-        raise DesignError(f"{where}: field 'A' has {n} states; at most {MAX_STATES} are supported")
+        raise DesignError(where, "A", f"has {n} states; at most {MAX_STATES} are supported")
     B = _matrix(where, doc, "B", (n, len(INPUTS)))
     C = _matrix(where, doc, "C", (len(OUTPUTS), n))
     D = _matrix(where, doc, "D", (len(OUTPUTS), len(INPUTS)))
     provenance = doc.get("provenance", {})
     if not isinstance(provenance, dict):
-        raise DesignError(f"{where}: field 'provenance' must be an object")
+        raise DesignError(where, "provenance", "must be an object")
     return ControllerDesign(float(ts), A, B, C, D, provenance)
 
 
@@ -113,9 +117,9 @@ def read_design(path: str | Path) -> ControllerDesign:
     try:
         doc = json.loads(path.read_text(encoding="utf-8"))
     except OSError as exc:
-        raise DesignError(f"{path}: cannot read the design file: {exc.strerror}") from exc
+        raise DesignError(str(path), "<file>", f"cannot be read: {exc.strerror}") from exc
     except json.JSONDecodeError as exc:
-        raise DesignError(f"{path}: not valid JSON: {exc}") from exc
+        raise DesignError(str(path), "<file>", f"is not valid JSON: {exc}") from exc
     design = parse_design(doc, str(path))
     return ControllerDesign(design.Ts, design.A, design.B, design.C, design.D, design.provenance, path)
 
@@ -123,7 +127,9 @@ def read_design(path: str | Path) -> ControllerDesign:
 def write_design(path: str | Path, design: ControllerDesign) -> Path:
     path = Path(path)
     parse_design(design.to_document(), str(path))  # never write what cannot be read back
-    path.write_text(_dump(design.to_document()), encoding="utf-8")
+    text = _dump(design.to_document())
+    json.loads(text)  # strict JSON: no NaN or Infinity
+    path.write_text(text, encoding="utf-8")
     return path
 
 
@@ -135,9 +141,17 @@ def _dump(doc: Mapping[str, Any]) -> str:
             rows = ",\n    ".join(json.dumps(row) for row in value)
             text = f"[\n    {rows}\n  ]"
         else:
-            text = json.dumps(value, indent=2).replace("\n", "\n  ")
+            text = json.dumps(value, indent=2, allow_nan=False, default=_json_value).replace("\n", "\n  ")
         lines.append(f"  {json.dumps(key)}: {text}")
     return "{\n" + ",\n".join(lines) + "\n}\n"
+
+
+def _json_value(obj: Any) -> Any:
+    if isinstance(obj, np.generic):
+        return obj.item()
+    if isinstance(obj, np.ndarray):
+        return obj.tolist()
+    raise TypeError(f"not JSON serialisable: {type(obj).__name__}")
 
 
 def controller_table_inputs(design: ControllerDesign) -> tuple[dict[str, int], dict[str, Any]]:

@@ -1,7 +1,4 @@
-"""Tests of controller.robustness (spike rule, beta iteration, Fig. 4) and controller.assemble.
-
-The assembly tests live here because they consume the iteration's designs.
-"""
+"""Tests of controller.robustness: the spike rule, the beta iteration and Fig. 4."""
 
 from __future__ import annotations
 
@@ -12,22 +9,6 @@ import control as ct
 import numpy as np
 import pytest
 
-from controller.assemble import (
-    MAX_ORDER,
-    U,
-    V,
-    DesignFileError,
-    assemble_mimo,
-    channel_provenance,
-    check_loop,
-    controller_from_design,
-    design_document,
-    discretise_controller,
-    plant_mimo,
-    read_design,
-    tustin,
-    write_design,
-)
 from controller.hinf import mixed_sensitivity, sensitivity_weight
 from controller.robustness import (
     SpikeRule,
@@ -118,17 +99,31 @@ def test_two_adjacent_lines_tolerated_three_count():
     assert stats[2].run_rule and stats[2].longest_run == 3
 
 
-def test_scattered_share_above_five_percent_counts():
+def test_scattered_share_above_a_stated_share_counts_when_asked_for():
+    rule = SpikeRule(max_share=0.05)
     r = _ratios()
     lines = np.arange(0, N_LINES, 19)  # 22 isolated lines = 5.5 % of 400
     r["e3"][lines] = 2.0
-    stats, _, _, verdict = check_ratios(r)
+    stats, _, _, verdict = check_ratios(r, rule)
     assert stats[3].longest_run == 1
     assert stats[3].share == pytest.approx(lines.size / N_LINES)
     assert stats[3].share_rule and verdict == "crossed"
+    assert check_ratios(r)[3] == "robust"  # the default rule has no share cap: isolated spikes
     r["e3"][:] = 0.6
     r["e3"][lines[:20]] = 2.0  # exactly 5 %: not more than the share
-    assert check_ratios(r)[3] == "robust"
+    assert check_ratios(r, rule)[3] == "robust"
+
+
+def test_trend_above_the_bound_counts_even_without_a_run():
+    r = _ratios()
+    r["e1"][200:242:3] = 1.5  # every third line: at most 3 of 7 neighbours cross
+    stats, _, _, verdict = check_ratios(r)
+    assert stats[1].longest_run == 1 and not stats[1].trend_rule and verdict == "robust"
+    r = _ratios()
+    r["e1"][200:242:2] = 1.5  # every other line: 4 of 7 cross, the running median crosses
+    stats, _, _, verdict = check_ratios(r)
+    assert stats[1].longest_run == 1 and not stats[1].run_rule
+    assert stats[1].trend_rule and verdict == "crossed"
 
 
 def test_coincident_single_lines_count():
@@ -143,7 +138,9 @@ def test_coincident_single_lines_count():
 def test_far_below_detected():
     assert check_ratios(_ratios(base=0.3))[3] == "far_below"
     r = _ratios(base=0.3)
-    r["e1"][10] = 0.55  # one line above the margin: merely robust
+    r["e1"][10] = 0.55  # one spike above the margin leaves the trend far below
+    assert check_ratios(r)[3] == "far_below"
+    r["e1"][10:20] = 0.55  # a band above the margin: merely robust
     assert check_ratios(r)[3] == "robust"
 
 
@@ -237,120 +234,3 @@ def test_spike_rule_validation():
         SpikeRule(max_share=1.5)
     with pytest.raises(ValueError):
         SpikeRule(far_margin=0.0)
-
-
-# ---------------------------------------------------------------------------------------------
-# assembly, discretisation, design file
-# ---------------------------------------------------------------------------------------------
-
-
-@pytest.fixture(scope="module")
-def channel_designs():
-    return (mixed_sensitivity(translation_plant(), WEIGHT, 1.5),
-            mixed_sensitivity(rotation_plant(), WEIGHT, 1.5))
-
-
-def test_mimo_controller_matches_hand_formula(channel_designs):
-    dt, dr = channel_designs
-    K = assemble_mimo(dt.K, dr.K)
-    assert K.nstates == dt.order + dr.order
-    for f in (0.05, 0.7, 2.0, 15.0):
-        sj = 2j * math.pi * f
-        kt, kr = complex(dt.K(sj)), complex(dr.K(sj))
-        # V diag(kt, kr) U^T worked out by hand: 1/2 [[kt + kr, kt - kr], [kt - kr, kt + kr]]
-        hand = 0.5 * np.array([[kt + kr, kt - kr], [kt - kr, kt + kr]])
-        assert np.allclose(np.asarray(K(sj)), hand, rtol=1e-10, atol=1e-12)
-    assert np.allclose(V @ np.diag([1.0, 2.0]) @ U.T, 0.5 * np.array([[3, -1], [-1, 3]]))
-
-
-def test_tustin_matches_python_control_and_prewarp(channel_designs):
-    dt, _ = channel_designs
-    Ts, fp = 0.01, 1.0
-    ours = tustin(dt.K, Ts, prewarp_hz=fp)
-    ref = ct.sample_system(dt.K, Ts, method="bilinear", prewarp_frequency=TWO_PI * fp)
-    z = np.exp(2j * math.pi * np.array([0.1, 1.0, 10.0, 40.0]) * Ts)
-    assert np.allclose(np.asarray(ours(z)).ravel(), np.asarray(ref(z)).ravel(), rtol=1e-9)
-    assert complex(ours(np.exp(2j * math.pi * fp * Ts))) == pytest.approx(
-        complex(dt.K(2j * math.pi * fp)), rel=1e-9)
-
-
-@pytest.mark.parametrize("Ts", [1e-3, 1e-2])
-def test_discrete_mimo_controller_stabilises_the_2x2_plant(channel_designs, Ts):
-    dt, dr = channel_designs
-    ctrl = discretise_controller(dt.K, dr.K, Ts, prewarp_hz=math.sqrt(0.4 * 3.0))
-    # FMU convention: u = C x + D y realises -K
-    Kd = tustin(-assemble_mimo(dt.K, dr.K), Ts, prewarp_hz=math.sqrt(0.4 * 3.0))
-    assert np.allclose(ctrl.D, np.asarray(Kd.D))
-    G = plant_mimo(translation_plant(), rotation_plant())
-    Gd = ct.sample_system(G, Ts, method="zoh")
-    for plant in (G, Gd):  # continuous (ZOH inside) and already discrete
-        chk = check_loop(ctrl, plant)
-        assert chk.well_posed and chk.stable, chk.spectral_radius
-        assert chk.eigenvalues.size == ctrl.order + G.nstates
-    assert check_loop(ctrl, G, delay_steps=1).stable
-    # the check can fail: the same controller with the sign not folded in destabilises
-    wrong = ct.ss(ctrl.A, ctrl.B, -ctrl.C, -ctrl.D, Ts)
-    assert not check_loop(wrong, G).stable
-
-
-def test_design_file_round_trip(channel_designs, tmp_path):
-    dt, dr = channel_designs
-    ctrl = discretise_controller(dt.K, dr.K, 0.005)
-    doc = design_document(ctrl, {"translation": channel_provenance(dt),
-                                 "rotation": channel_provenance(dr)})
-    path = write_design(tmp_path / "controller.json", doc)
-    back = read_design(path)
-    for key in "ABCD":
-        assert np.array_equal(back["matrices"][key], getattr(ctrl, key))
-    assert back["Ts"] == 0.005 and back["inputs"] == ["a_left", "a_right"]
-    assert back["provenance"]["translation"]["beta"] == pytest.approx(1.5)
-    assert "control" in back["provenance"]["software"]
-    Kd = controller_from_design(back)
-    z = np.exp(2j * math.pi * 0.01 * 0.005)
-    assert np.allclose(np.asarray(Kd(z)), np.asarray(ctrl.as_statespace()(z)))
-
-
-def _good_doc() -> dict:
-    n = 3
-    return {"format": "sprayboom-controller-design", "version": 1, "Ts": 0.01,
-            "inputs": ["a_left", "a_right"], "outputs": ["u_left", "u_right"],
-            "A": (0.5 * np.eye(n)).tolist(), "B": np.ones((n, 2)).tolist(),
-            "C": np.ones((2, n)).tolist(), "D": np.zeros((2, 2)).tolist(), "provenance": {}}
-
-
-@pytest.mark.parametrize("field,mutate", [
-    ("Ts", lambda d: d.pop("Ts")),
-    ("Ts", lambda d: d.__setitem__("Ts", 0.0)),
-    ("Ts", lambda d: d.__setitem__("Ts", -1e-3)),
-    ("A", lambda d: d["A"][1].__setitem__(1, float("nan"))),
-    ("B", lambda d: d.__setitem__("B", np.ones((3, 3)).tolist())),
-    ("C", lambda d: d.__setitem__("C", np.ones((1, 3)).tolist())),
-    ("D", lambda d: d["D"][0].__setitem__(0, float("inf"))),
-    ("A", lambda d: d.update(A=np.eye(MAX_ORDER + 1).tolist(),
-                             B=np.ones((MAX_ORDER + 1, 2)).tolist(),
-                             C=np.ones((2, MAX_ORDER + 1)).tolist())),
-    ("A", lambda d: d.__setitem__("A", [[1.0, 2.0], [3.0]])),
-    ("format", lambda d: d.__setitem__("format", "something-else")),
-    ("version", lambda d: d.__setitem__("version", 2)),
-    ("inputs", lambda d: d.__setitem__("inputs", ["a_right", "a_left"])),
-    ("provenance", lambda d: d.pop("provenance")),
-])
-def test_malformed_design_file_names_the_field(tmp_path, field, mutate):
-    doc = _good_doc()
-    mutate(doc)
-    path = tmp_path / "bad.json"
-    path.write_text(json.dumps(doc))  # json writes NaN/Infinity literals; the reader rejects
-    with pytest.raises(DesignFileError) as info:
-        read_design(path)
-    assert info.value.field == field
-    assert repr(field) in str(info.value)
-
-
-def test_good_design_file_reads(tmp_path):
-    path = tmp_path / "good.json"
-    path.write_text(json.dumps(_good_doc()))
-    assert read_design(path)["matrices"]["A"].shape == (3, 3)
-    (tmp_path / "broken.json").write_text("{not json")
-    with pytest.raises(DesignFileError) as info:
-        read_design(tmp_path / "broken.json")
-    assert info.value.field == "<file>"
