@@ -385,17 +385,28 @@ def _nonlinear_ls(
 # ----------------------------------------------------------------------------- stabilisation
 
 
-def _reflect(roots: np.ndarray) -> np.ndarray:
-    """Mirror right-half-plane (and imaginary-axis) roots into the open left half plane."""
+def _damping(roots: np.ndarray) -> np.ndarray:
+    """-Re(r) / |r| of each root (1 for a root at the origin)."""
+    mag = np.abs(roots)
+    return np.where(mag > 0, -roots.real / np.where(mag > 0, mag, 1.0), 1.0)
+
+
+def _reflect(roots: np.ndarray, min_damping: float = 0.0) -> np.ndarray:
+    """Mirror right-half-plane (and imaginary-axis) roots into the open left half plane, with at
+    least 1.5 times ``min_damping`` (so the constrained restart starts strictly inside)."""
     r = roots.copy()
-    bad = r.real >= 0.0
+    floor = max(1e-3, 1.5 * min_damping)
+    bad = (r.real >= 0.0) | (_damping(r) < floor)
     mag = np.maximum(np.abs(r[bad]), 1e-6)
-    r[bad] = -np.maximum(np.abs(r[bad].real), 1e-3 * mag) + 1j * r[bad].imag
+    re = np.maximum(np.abs(r[bad].real), floor * mag)
+    im = np.sign(r[bad].imag) * np.sqrt(np.maximum(mag**2 - re**2, 0.0))
+    r[bad] = -re + 1j * im
     return r
 
 
-def _factor_params(roots: np.ndarray) -> np.ndarray:
-    """Stable roots -> log-coefficients of second-order factors (p^2 + c1 p + c0) [and (p + c)].
+def _factor_params(roots: np.ndarray, min_damping: float = 0.0) -> np.ndarray:
+    """Stable roots -> log-parameters of second-order factors (p^2 + c1 p + c0) [and (p + c)],
+    with c0 = exp(phi_2), c1 = 2 min_damping sqrt(c0) + exp(phi_1) (damping >= min_damping).
 
     Complex pairs give one quadratic each, real roots are paired in sorted order; with an
     odd count one linear factor remains (it is put last).
@@ -406,17 +417,20 @@ def _factor_params(roots: np.ndarray) -> np.ndarray:
     quads = [(-2.0 * q.real, abs(q) ** 2) for q in upper]
     for i in range(0, len(reals) - 1, 2):
         quads.append((-(reals[i] + reals[i + 1]), reals[i] * reals[i + 1]))
-    phi = [np.log(c) for pair in quads for c in pair]
+    phi = []
+    for c1, c0 in quads:
+        phi += [np.log(c1 - 2.0 * min_damping * np.sqrt(c0)), np.log(c0)]
     if len(reals) % 2:
         phi.append(np.log(-reals[-1]))
     return np.array(phi, dtype=float)
 
 
-def _den_from_factors(phi: np.ndarray, n: int) -> np.ndarray:
+def _den_from_factors(phi: np.ndarray, n: int, min_damping: float = 0.0) -> np.ndarray:
     den = np.array([1.0])
     e = np.exp(phi)
     for k in range(n // 2):
-        den = np.convolve(den, [1.0, e[2 * k], e[2 * k + 1]])
+        c0 = e[2 * k + 1]
+        den = np.convolve(den, [1.0, 2.0 * min_damping * np.sqrt(c0) + e[2 * k], c0])
     if n % 2:
         den = np.convolve(den, [1.0, e[-1]])
     return den
@@ -431,15 +445,18 @@ def _stable_ls(
     w: np.ndarray,
     n: int,
     max_nfev: int | None,
+    min_damping: float = 0.0,
 ) -> tuple[np.ndarray, scipy.optimize.OptimizeResult]:
-    """Nonlinear LS with the denominator constrained to a product of stable factors."""
+    """Nonlinear LS with the denominator constrained to a product of stable factors, each
+    quadratic damped by at least ``min_damping``."""
     nb = n - 1
+    zeta = min_damping
 
     def parts(x: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         b, phi = x[:nb], x[nb:]
         e = np.exp(phi)
         num = np.concatenate([b, [0.0, 0.0]])
-        den = _den_from_factors(phi, n)
+        den = _den_from_factors(phi, n, zeta)
         B = V @ num.astype(complex)
         A = V @ den.astype(complex)
         return b, e, B, A
@@ -453,10 +470,12 @@ def _stable_ls(
         P = B / A
         cols = [V[:, :nb] / A[:, None]]
         for k in range(n // 2):
-            q = p**2 + e[2 * k] * p + e[2 * k + 1]
+            c0 = e[2 * k + 1]
+            root_c0 = np.sqrt(c0)
+            q = p**2 + (2.0 * zeta * root_c0 + e[2 * k]) * p + c0
             # d log(A) / d phi = (d q / d phi) / q, and dP = -P dlog(A).
             cols.append((-P * e[2 * k] * p / q)[:, None])
-            cols.append((-P * e[2 * k + 1] / q)[:, None])
+            cols.append((-P * (c0 + zeta * root_c0 * p) / q)[:, None])
         if n % 2:
             cols.append((-P * e[-1] / (p + e[-1]))[:, None])
         return _stack(-w[:, None] * np.concatenate(cols, axis=1))
@@ -467,7 +486,7 @@ def _stable_ls(
             fun, np.concatenate([b0, phi0]), jac=jac, method="lm", x_scale="jac",
             ftol=1e-12, xtol=1e-12, gtol=1e-12, max_nfev=max_nfev,
         )
-    den = _den_from_factors(sol.x[nb:], n)
+    den = _den_from_factors(sol.x[nb:], n, zeta)
     theta = np.concatenate([sol.x[:nb], den[1:]])
     return theta, sol
 
@@ -503,6 +522,7 @@ def fit_rational(
     require_stable: bool = True,
     stabilise: bool = True,
     stabilise_rtol: float = 0.1,
+    min_damping: float = 0.0,
 ) -> RationalFit:
     """Fit ``P(s) = (b_n s^n + ... + b_2 s^2) / (s^n + ... + a_0)`` to FRF data.
 
@@ -537,6 +557,10 @@ def fit_rational(
     stabilise_rtol : float
         The restart is accepted when its weighted relative error is at most
         ``(1 + stabilise_rtol)`` times that of the unstable fit (or below 1e-10).
+    min_damping : float
+        Poles damped less than this (-Re/|p|) count as unstable too: the restart keeps every
+        quadratic factor at least this damped. A measured plant has damped poles; a fit pole
+        on the imaginary axis is an artefact (typically at the band edge). Default 0.
 
     Returns
     -------
@@ -592,16 +616,21 @@ def fit_rational(
     notes: list[str] = []
     stabilised = False
     den = _split(theta, n)[1]
-    if stabilise and np.any(np.roots(den).real >= 0.0):
+
+    def acceptable(roots: np.ndarray) -> bool:
+        return bool(np.all(roots.real < 0.0) and np.all(_damping(roots) >= min_damping))
+
+    if stabilise and not acceptable(np.roots(den)):
         sw = np.sqrt(np.sum(np.abs(w * sig) ** 2))
         err_unstable = np.sqrt(2.0 * sol.cost) / sw
         best = None
         for label, start in (("nonlinear", theta), ("SK", theta_sk)):
-            roots = _reflect(np.roots(_split(start, n)[1]))
+            roots = _reflect(np.roots(_split(start, n)[1]), min_damping)
             den0 = np.real(np.poly(roots))
             b0 = _numerator_for(den0, V, sig, w, n)
             try:
-                th, sol_st = _stable_ls(b0, _factor_params(roots), V, p, sig, w, n, max_nfev)
+                th, sol_st = _stable_ls(b0, _factor_params(roots, min_damping), V, p, sig, w, n, max_nfev,
+                                        min_damping)
             except (ValueError, np.linalg.LinAlgError, FloatingPointError) as exc:
                 notes.append(f"stabilised restart from the {label} poles failed: {exc}")
                 continue
@@ -609,7 +638,7 @@ def fit_rational(
             if not (np.isfinite(err) and np.all(np.isfinite(th))):
                 notes.append(f"stabilised restart from the {label} poles diverged")
                 continue
-            if np.all(np.roots(_split(th, n)[1]).real < 0.0):
+            if acceptable(np.roots(_split(th, n)[1])):
                 if best is None or err < best[0]:
                     best = (err, th, sol_st, label)
         if best is None:

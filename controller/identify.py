@@ -27,7 +27,7 @@ from typing import Any, Mapping
 import numpy as np
 
 from controller.excitation import Excitation, standard_excitations
-from controller.fit import OrderRow, RationalFit, fit_rational, format_order_table, order_table
+from controller.fit import OrderRow, RationalFit, UnstableFitError, fit_rational, format_order_table, order_table
 from controller.frf import (FRF, AveragedFRF, Decoupled, average_frf, decouple, measure_frf, measure_frf_matrix,
                             to_modal)
 from controller.provenance import software_versions
@@ -61,6 +61,8 @@ class IdentificationSettings:
         FRF_EVa estimated from the spread of the four FRF_EV (smoothed over neighbouring
         lines); "none": the paper's unweighted eq. (2), which on acceleration FRFs (three
         decades of magnitude over the band) all but ignores the low lines where control acts.
+    min_pole_damping : fitted poles must be damped at least this much; a pole on the imaginary
+        axis is an artefact of the band edge, and the synthesis cannot take one.
     seed : seed of the random excitations.
     workers : parallel processes for the experiments (default: the CPU count).
     """
@@ -75,6 +77,7 @@ class IdentificationSettings:
     fit_orders: tuple[int, int] = (5, 4)
     fit_band_hz: tuple[float, float] | None = (0.1, 7.0)
     weighting: str = "uncertainty"
+    min_pole_damping: float = 0.01
     seed: int = 2003
     workers: int | None = None
 
@@ -158,8 +161,14 @@ def _channel(name: str, frfs: list[FRF], order: int, settings: IdentificationSet
     f, sigma = average.frequencies_hz, average.frf.values
     weights = fit_weights(average) if settings.weighting == "uncertainty" else np.ones(f.size)
     band = settings.fit_band_hz
-    fit = fit_rational(f, sigma, order, weights=weights, band_hz=band)  # unstable: UnstableFitError
-    rows = order_table(f, sigma, orders=range(2, 9), weights=weights, band_hz=band)
+    fit = fit_rational(f, sigma, order, weights=weights, band_hz=band,  # unstable: UnstableFitError
+                       min_damping=settings.min_pole_damping)
+    weak = fit.poles[-fit.poles.real < settings.min_pole_damping * np.abs(fit.poles)]
+    if weak.size:
+        raise UnstableFitError(fit, f"{name}: order-{order} fit has poles damped less than "
+                                    f"{settings.min_pole_damping}: {', '.join(f'{p:.4g} rad/s' for p in weak)}")
+    rows = order_table(f, sigma, orders=range(2, 9), weights=weights, band_hz=band,
+                       min_damping=settings.min_pole_damping)
     return Channel(name, tuple(frfs), average, fit, weights, tuple(rows))
 
 

@@ -1,4 +1,5 @@
-"""``python build_fmu.py --out DIR``: build every FMU of the project in FMI 2.0 and 3.0."""
+"""``python build_fmu.py --out DIR``: build every FMU of the project in FMI 2.0 and 3.0, and the
+system file DIR/fmi<version>/BoomSuspension.ssp of each version."""
 
 from __future__ import annotations
 
@@ -28,6 +29,14 @@ def write_docs(folder: Path) -> list[Path]:
         path.write_text(variables_markdown(table), encoding="utf-8")
         paths.append(path)
     return paths
+
+
+def write_system_files(out: Path, versions) -> list[Path]:
+    """DIR/fmi<v>/BoomSuspension.ssp for the FMUs just built (rough track, controller on)."""
+    from cosim.boom import boom_suspension
+    from cosim.ssp import write_ssp
+
+    return [write_ssp(boom_suspension(out, v), out / f"fmi{v}" / "BoomSuspension.ssp") for v in versions]
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -60,6 +69,9 @@ def main(argv: list[str] | None = None) -> int:
                 start = time.perf_counter()
                 paths = build_model(model, args.out, versions, args.controller)
                 print(f"built {', '.join(str(p) for p in paths)}  ({time.perf_counter() - start:.1f} s)")
+            if set(models) == set(BUILT_MODELS):
+                for path in write_system_files(args.out, versions):
+                    print(f"wrote {path}")
     except (BuildError, VariableTableError, DesignError, FileNotFoundError) as exc:
         print(f"build_fmu.py: error: {exc}", file=sys.stderr)
         return 1

@@ -98,6 +98,8 @@ def main(argv: list[str] | None = None) -> int:
     commands = parser.add_subparsers(dest="command", required=True)
     run = commands.add_parser("run", help="the main job: build, identify, design, validate, write results")
     run.add_argument("--out", type=Path, required=True, help="output folder")
+    run.add_argument("--duration", type=float, default=60.0, help="length of each validation run [s]")
+    run.add_argument("--no-variants", action="store_true", help="skip the plant variants")
     sim = commands.add_parser("simulate", help="co-simulate an SSP system file")
     sim.add_argument("system", type=Path, help="SSP archive (.ssp), folder or .ssd file")
     sim.add_argument("--stop-time", type=float, help="[s] (default: the system's DefaultExperiment)")
@@ -123,8 +125,8 @@ def main(argv: list[str] | None = None) -> int:
         if args.command == "run":
             from sprayboom.main_job import run_main_job
 
-            summary = run_main_job(args.out)
-            print(f"results in {args.out}: {', '.join(sorted(summary))}")
+            run_main_job(args.out, duration_s=args.duration, variants=not args.no_variants)
+            print(f"results in {args.out}: summary.md, summary.json, design.json, figures, fmus/")
             return 0
         if args.command == "identify":
             return identify_command(args)

@@ -72,12 +72,13 @@ def test_ours_and_fmpy_ssp_agree(ours, ssp_files):
     from fmpy.ssp.ssd import Parameter, ParameterSet
 
     # fmpy's simulator ignores the SSD's parameter bindings: pass them as its parameter set
+    # (it sets a Boolean to `value != 0.0`, so booleans go in as 0.0 / 1.0)
     parameters = []
     for c in read_ssp(ssp_files[2]).components:
         for name, value in c.parameters.items():
             kind = "Boolean" if isinstance(value, bool) else "Integer" if isinstance(value, int) else "Real"
-            text = str(value).lower() if isinstance(value, bool) else str(value)
-            parameters.append(Parameter(name=f"{c.name}.{name}", type=kind, value=text))
+            parameters.append(Parameter(name=f"{c.name}.{name}", type=kind,
+                                        value=float(value) if isinstance(value, bool) else str(value)))
     result = simulate_ssp(str(ssp_files[2]), stop_time=DURATION, step_size=STEP,
                           parameter_set=ParameterSet(parameters=parameters))
     theirs = np.column_stack([result["BoomPlant.tip_left"], result["BoomPlant.tip_right"]])[:N]  # row k: after step k+1

@@ -15,8 +15,7 @@ from sprayboom.cli import main as cli_main
 
 # Short experiments (10 s periods, 4 steady periods) keep the tests fast; the pipeline is the
 # same as at the default settings.
-QUICK = IdentificationSettings(period_s=10.0, n_periods=4, n_extra_periods=2, band_hz=(0.2, 10.0),
-                               fit_band_hz=(0.2, 7.0), workers=2)
+QUICK = IdentificationSettings(period_s=10.0, n_periods=4, n_extra_periods=2, workers=2)
 
 
 @pytest.fixture(scope="module")

@@ -1,0 +1,220 @@
+"""Validation of a controller on the nonlinear plant (the paper's section 5), in the master.
+
+Each run is the four-FMU system on a built-in track at its test speed, with the controller off
+(``BoomController.enabled = false``: the boom on its position loops alone) or on. The tip
+motion is judged as the paper judges it, by its vibration: RMS and peak of the tip displacement
+about its mean over the run (after a settling time), left and right; the mean (the static
+offset of the boom from the tractor, which the accelerometer feedback cannot see) is reported
+apart. Rod travel, chamber pressures and end-stop contact show what the hydraulics had to do.
+A run counts as stable when it ends without growing motion: the RMS of the tips and of the
+controller's outputs over the last quarter is at most twice their RMS over the whole run after
+settling (a growing oscillation grows exponentially, stationary excitation does not), the tips
+stay within 0.5 m and the rods off their stops.
+
+Plant variants the design never saw (:data:`PLANT_VARIANTS`) are run the same way.
+"""
+
+from __future__ import annotations
+
+import os
+import sys
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any, Mapping, Sequence
+
+import numpy as np
+from tqdm import tqdm
+
+from cosim.boom import boom_suspension
+from cosim.master import simulate_system
+from cosim.tracks import BUILTIN_TRACKS
+from plant.parameters import default_parameters
+
+SETTLE_S = 5.0
+RECORD = ("BoomPlant.tip_left", "BoomPlant.tip_right", "BoomPlant.rod_left", "BoomPlant.rod_right",
+          "BoomPlant.pA_left", "BoomPlant.pB_left", "BoomPlant.pA_right", "BoomPlant.pB_right",
+          "BoomController.u_left", "BoomController.u_right", "Tractor.x_mount", "Tractor.psi_mount")
+TRACK_NAMES = {1: "smooth", 2: "rough"}
+
+
+def _variants() -> dict[str, dict[str, float]]:
+    p = default_parameters()
+    masses = ("m_frame", "m_arm", "J_frame")
+    return {
+        "Coulomb friction x0.5": {"F_coulomb": 0.5 * p["F_coulomb"], "F_static": 0.5 * p["F_static"]},
+        "Coulomb friction x2": {"F_coulomb": 2.0 * p["F_coulomb"], "F_static": 2.0 * p["F_static"]},
+        "arm stiffness +20 %": {"k_arm": 1.2 * p["k_arm"]},
+        "arm stiffness -20 %": {"k_arm": 0.8 * p["k_arm"]},
+        "boom mass +20 %": {m: 1.2 * p[m] for m in masses},
+        "boom mass -20 %": {m: 0.8 * p[m] for m in masses},
+    }
+
+
+#: Plant parameter changes the design never saw (the boom mass scales frame, arms and inertia).
+PLANT_VARIANTS: dict[str, dict[str, float]] = _variants()
+
+
+@dataclass(frozen=True)
+class RunSpec:
+    track: int
+    enabled: bool
+    variant: str = "nominal"
+    plant: Mapping[str, float] = field(default_factory=dict)
+    duration_s: float = 60.0
+    step_s: float = 1e-3
+
+
+@dataclass(frozen=True)
+class RunMetrics:
+    """Figures of one run; displacements in m, pressures in Pa."""
+
+    track: str
+    speed_m_s: float
+    enabled: bool
+    variant: str
+    tip_rms: tuple[float, float]  # about the mean, left and right
+    tip_peak: tuple[float, float]  # largest deviation from the mean
+    tip_mean: tuple[float, float]
+    rod_max: float
+    pressure_max: float
+    end_stop_contact: bool
+    stable: bool
+
+
+def metrics(spec: RunSpec, result: np.ndarray) -> RunMetrics:
+    p = {**default_parameters(), **spec.plant}
+    t = result["time"]
+    after = t >= SETTLE_S
+    rms, peak, mean, growth = [], [], [], []
+    for side in ("left", "right"):
+        tip = result[f"BoomPlant.tip_{side}"][after]
+        m = float(tip.mean())
+        rms.append(float(np.sqrt(np.mean((tip - m) ** 2))))
+        peak.append(float(np.max(np.abs(tip - m))))
+        mean.append(m)
+        for signal in (tip, result[f"BoomController.u_{side}"][after]):
+            quarter = signal.size // 4
+            growth.append(np.std(signal[-quarter:]) / max(np.std(signal), 1e-12))
+    rod_max = float(max(np.abs(result["BoomPlant.rod_left"]).max(), np.abs(result["BoomPlant.rod_right"]).max()))
+    pressure = max(float(result[f"BoomPlant.{c}_{s}"].max()) for c in ("pA", "pB") for s in ("left", "right"))
+    contact = rod_max > 0.5 * p["stroke"] - p["stop_zone"]
+    tips_bounded = max(np.abs(result["BoomPlant.tip_left"]).max(), np.abs(result["BoomPlant.tip_right"]).max()) < 0.5
+    stable = bool(tips_bounded and not contact and max(growth) <= 2.0)
+    return RunMetrics(TRACK_NAMES.get(spec.track, str(spec.track)), BUILTIN_TRACKS[spec.track].speed_m_s,
+                      spec.enabled, spec.variant, tuple(rms), tuple(peak), tuple(mean), rod_max, pressure,
+                      bool(contact), stable)
+
+
+def run(fmu_dir: str | Path, spec: RunSpec) -> tuple[RunMetrics, np.ndarray]:
+    """One closed-loop run; returns its metrics and its recorded signals."""
+    system = boom_suspension(fmu_dir, 2, track=spec.track, controller_enabled=spec.enabled,
+                             parameters={f"BoomPlant.{k}": v for k, v in spec.plant.items()})
+    result = simulate_system(system, spec.duration_s, spec.step_s, outputs=list(RECORD), progress=False)
+    return metrics(spec, result), result
+
+
+def _run(job: tuple[str, RunSpec]) -> tuple[RunMetrics, np.ndarray]:
+    return run(*job)
+
+
+def standard_runs(duration_s: float = 60.0, variants: bool = True) -> list[RunSpec]:
+    """Both tracks with the controller off and on, and the plant variants on the rough track."""
+    specs = [RunSpec(track, enabled, duration_s=duration_s) for track in (2, 1) for enabled in (False, True)]
+    if variants:
+        specs += [RunSpec(2, enabled, name, values, duration_s) for name, values in PLANT_VARIANTS.items()
+                  for enabled in (False, True)]
+    return specs
+
+
+def run_all(fmu_dir: str | Path, specs: Sequence[RunSpec], workers: int | None = None,
+            progress: bool | None = False) -> list[tuple[RunMetrics, np.ndarray]]:
+    """The runs in parallel processes, in the order of ``specs``."""
+    jobs = [(str(fmu_dir), s) for s in specs]
+    workers = workers or os.cpu_count() or 1
+    bar = tqdm(total=len(jobs), unit="run", disable=(None if progress is None else not progress), file=sys.stderr)
+    try:
+        if workers == 1:
+            out = []
+            for job in jobs:
+                out.append(_run(job))
+                bar.update()
+            return out
+        with ProcessPoolExecutor(max_workers=min(workers, len(jobs))) as pool:
+            futures = [pool.submit(_run, job) for job in jobs]
+            for _ in as_completed(futures):
+                bar.update()
+            return [f.result() for f in futures]
+    finally:
+        bar.close()
+
+
+@dataclass(frozen=True)
+class Comparison:
+    """Controller off against on for one track and plant."""
+
+    track: str
+    variant: str
+    off: RunMetrics
+    on: RunMetrics
+
+    @property
+    def reduction(self) -> tuple[float, float]:
+        """Tip RMS off / on, left and right."""
+        return tuple(a / b for a, b in zip(self.off.tip_rms, self.on.tip_rms))
+
+    @property
+    def reduction_mean(self) -> float:
+        """Off / on of the tip RMS taken over both tips."""
+        off = np.sqrt(np.mean(np.square(self.off.tip_rms)))
+        on = np.sqrt(np.mean(np.square(self.on.tip_rms)))
+        return float(off / on)
+
+
+def compare(runs: Sequence[RunMetrics]) -> list[Comparison]:
+    pairs: dict[tuple[str, str], dict[bool, RunMetrics]] = {}
+    for m in runs:
+        pairs.setdefault((m.track, m.variant), {})[m.enabled] = m
+    return [Comparison(track, variant, d[False], d[True]) for (track, variant), d in pairs.items()
+            if False in d and True in d]
+
+
+def comparison_table(comparisons: Sequence[Comparison]) -> str:
+    """Markdown table of the validation."""
+    lines = ["| track | plant | tip RMS off L/R [mm] | tip RMS on L/R [mm] | reduction L/R | "
+             "tip peak on L/R [mm] | tip mean on L/R [mm] | rod max on [mm] | p max on [bar] | stable on |",
+             "|---|---|---|---|---|---|---|---|---|---|"]
+    for c in comparisons:
+        lines.append(
+            f"| {c.track} | {c.variant} | {1e3 * c.off.tip_rms[0]:.1f} / {1e3 * c.off.tip_rms[1]:.1f} | "
+            f"{1e3 * c.on.tip_rms[0]:.1f} / {1e3 * c.on.tip_rms[1]:.1f} | "
+            f"{c.reduction[0]:.2f} / {c.reduction[1]:.2f} | "
+            f"{1e3 * c.on.tip_peak[0]:.1f} / {1e3 * c.on.tip_peak[1]:.1f} | "
+            f"{1e3 * c.on.tip_mean[0]:.1f} / {1e3 * c.on.tip_mean[1]:.1f} | {1e3 * c.on.rod_max:.1f} | "
+            f"{c.on.pressure_max / 1e5:.1f} | {'yes' if c.on.stable else 'NO'}"
+            f"{' (end stop)' if c.on.end_stop_contact else ''} |")
+    return "\n".join(lines)
+
+
+def plot_tips(off: np.ndarray, on: np.ndarray, path: str | Path, title: str) -> Path:
+    """Fig. 5 of the paper: tip displacement with and without the controller."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=(11, 6), constrained_layout=True)
+    FigureCanvasAgg(fig)
+    axes = fig.subplots(2, 1, sharex=True)
+    for ax, side in zip(axes, ("left", "right")):
+        for result, label, width in ((off, "controller off", 0.8), (on, "controller on", 1.0)):
+            ax.plot(result["time"], 1e3 * result[f"BoomPlant.tip_{side}"], lw=width, label=label)
+        ax.set_ylabel(f"{side} tip [mm]")
+        ax.grid(True, alpha=0.3)
+    axes[0].legend(loc="upper right")
+    axes[1].set_xlabel("time [s]")
+    axes[0].set_title(title)
+    fig.savefig(path, dpi=110)
+    return Path(path)
+
+
+def metrics_dict(m: RunMetrics) -> dict[str, Any]:
+    return asdict(m)

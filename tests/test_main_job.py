@@ -1,0 +1,45 @@
+"""The main job end to end at reduced length: every file it promises, and a controller that is
+stable on the nonlinear plant."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+from fmpy.validation import validate_fmu
+
+from cosim.ssp import read_ssp
+from sprayboom.main_job import run_main_job
+from tests.test_identify import QUICK
+
+
+@pytest.fixture(scope="module")
+def job(tmp_path_factory):
+    out = tmp_path_factory.mktemp("run")
+    return out, run_main_job(out, identification=QUICK, duration_s=12.0, variants=False, progress=False)
+
+
+def test_main_job_writes_everything(job):
+    out, _ = job
+    for version in (2, 3):
+        for model in ("Track", "Tractor", "BoomPlant", "BoomController"):
+            path = out / "fmus" / f"fmi{version}" / f"{model}.fmu"
+            assert path.is_file() and validate_fmu(str(path)) == []
+        assert read_ssp(out / "fmus" / f"fmi{version}" / "BoomSuspension.ssp").component("BoomController")
+    for name in ("BoomSuspension.ssp", "identified_model.json", "identification.png", "identification.md",
+                 "design.json", "design.md", "robustness_translation.png", "robustness_rotation.png",
+                 "sensitivity.png", "validation_rough.png", "validation_smooth.png", "summary.json", "summary.md"):
+        assert (out / name).is_file(), name
+    assert "Tip RMS reduction on the rough track" in (out / "summary.md").read_text()
+
+
+def test_controller_is_stable_on_the_nonlinear_plant(job):
+    out, summary = job
+    saved = json.loads((out / "summary.json").read_text())
+    assert saved["design"]["controller_states"] == summary["design"]["controller_states"]
+    rows = {(v["track"], v["variant"]): v for v in summary["validation"]}
+    assert set(rows) == {("rough", "nominal"), ("smooth", "nominal")}
+    for row in rows.values():
+        assert row["on"]["stable"] and not row["on"]["end_stop_contact"]
+        assert row["on"]["pressure_max"] <= 130e5
+    assert rows[("rough", "nominal")]["reduction_both_tips"] > 1.0  # it helps
