@@ -22,7 +22,7 @@ from controller.assemble import (DiscreteController, LoopCheck, channel_provenan
 from controller.hinf import ChannelDesign, loop_margins, sensitivity_weight
 from controller.frf import FRF
 from controller.identify import Channel, Identification
-from controller.robustness import (BetaIteration, SpikeRule, beta_iteration, iteration_table_markdown,
+from controller.robustness import (BetaIteration, SpikeRule, beta_iteration, fixed_beta, iteration_table_markdown,
                                    plot_robustness)
 from fmubuild.controller_design import ControllerDesign
 
@@ -54,6 +54,12 @@ class DesignSettings:
         excitation carries at least this fraction of its mean line power (a tenth: 10 dB
         below the mean, where its FRF_EV is mostly distortion from the other lines; about 10 %
         of a periodic random sequence's lines, none of a multisine's).
+    t_corner_hz : corner [Hz] of the T weight ``beta ((s + a) / s)^2`` that the plant's double
+        zero at s = 0 needs (:func:`controller.hinf.mixed_sensitivity`); None: a decade below
+        the band, where it leaves the scalar beta of the paper alone over the whole band.
+    beta : (translation, rotation) to design at these betas instead of iterating (a study of
+        the trade-off, see :mod:`sprayboom.tradeoff`); the robustness check is still run and
+        reported, and it may say crossed. None (default): the beta iteration.
     """
 
     band_hz: tuple[float, float] = (0.3, 4.0)
@@ -68,6 +74,8 @@ class DesignSettings:
     beta_min: float = 0.1
     rule: SpikeRule = field(default_factory=SpikeRule)
     min_line_power: float = 0.1
+    t_corner_hz: float | None = None
+    beta: tuple[float, float] | None = None
 
     @property
     def centre_hz(self) -> float:
@@ -139,8 +147,13 @@ def design_channel(channel: Channel, settings: DesignSettings = DesignSettings()
     h_jw = np.array([complex(H(2j * np.pi * x)) for x in f])
     frfs = {m.name.split(" ")[0]: np.where(informative_lines(m, settings.min_line_power), m.values * h_jw, np.nan)
             for m in channel.average.members}  # FRFs of H P; NaN: lines the excitation hardly drives
-    iteration = beta_iteration(H * P, W, f, frfs, settings.beta_start, rule=settings.rule,
-                               beta_rtol=settings.beta_rtol, beta_min=settings.beta_min)
+    kwargs = {} if settings.t_corner_hz is None else {"t_corner": 2 * np.pi * settings.t_corner_hz}
+    if settings.beta is None:
+        iteration = beta_iteration(H * P, W, f, frfs, settings.beta_start, rule=settings.rule,
+                                   beta_rtol=settings.beta_rtol, beta_min=settings.beta_min, design_kwargs=kwargs)
+    else:
+        beta = settings.beta[CHANNELS.index(channel.name)]
+        iteration = fixed_beta(H * P, W, f, frfs, beta, rule=settings.rule, design_kwargs=kwargs)
     k = ct.ss(iteration.design.K) * ct.ss(H)
     return ChannelResult(channel.name, P, H, W, iteration, k)
 
@@ -173,9 +186,9 @@ def design_controller(ident: Identification, settings: DesignSettings = DesignSe
 
 def design_table(design: Design) -> str:
     """Markdown: beta, gamma, orders, margins and |S| in the band per channel."""
-    lines = ["| channel | beta | gamma | verified norm | controller order | phase margin [deg] | "
+    lines = ["| channel | beta | robustness check | gamma | verified norm | controller order | phase margin [deg] | "
              "modulus margin | min S in band | max S |",
-             "|---|---|---|---|---|---|---|---|---|"]
+             "|---|---|---|---|---|---|---|---|---|---|"]
     f = np.logspace(-2, 1.5, 600)
     inside = (f >= design.settings.band_hz[0]) & (f <= design.settings.band_hz[1])
     for name in CHANNELS:
@@ -183,7 +196,8 @@ def design_table(design: Design) -> str:
         d = res.design
         m = loop_margins(res.controller, res.model)
         loop = res.loop(f)
-        lines.append(f"| {name} | {res.iteration.beta:.3g} | {d.gamma:.3g} | {d.gamma_verified:.3g} | "
+        lines.append(f"| {name} | {res.iteration.beta:.3g} | {res.iteration.check.verdict} | {d.gamma:.3g} | "
+                     f"{d.gamma_verified:.3g} | "
                      f"{res.controller.nstates} | {m.phase_margin:.1f} | {m.modulus_margin:.2f} | "
                      f"{loop['S'][inside].min():.3f} | {loop['S'].max():.2f} |")
     lines.append("")
@@ -241,5 +255,7 @@ def design_summary(design: Design) -> dict[str, Any]:
         out[name] = {"beta": res.iteration.beta, "gamma": res.design.gamma,
                      "gamma_verified": res.design.gamma_verified, "order": res.controller.nstates,
                      "phase_margin_deg": m.phase_margin, "modulus_margin": m.modulus_margin,
-                     "beta_crossing": res.iteration.beta_crossing, "iterations": len(res.iteration.rows)}
+                     "beta_crossing": res.iteration.beta_crossing, "iterations": len(res.iteration.rows),
+                     "robustness_check": res.iteration.check.verdict,
+                     "max_trend": res.iteration.check.max_trend}
     return out

@@ -394,7 +394,7 @@ def _damping(roots: np.ndarray) -> np.ndarray:
 def _reflect(roots: np.ndarray, min_damping: float = 0.0) -> np.ndarray:
     """Mirror right-half-plane (and imaginary-axis) roots into the open left half plane, with at
     least 1.5 times ``min_damping`` (so the constrained restart starts strictly inside)."""
-    r = roots.copy()
+    r = np.asarray(roots, dtype=complex).copy()  # real input roots may become complex pairs
     floor = max(1e-3, 1.5 * min_damping)
     bad = (r.real >= 0.0) | (_damping(r) < floor)
     mag = np.maximum(np.abs(r[bad]), 1e-6)

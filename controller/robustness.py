@@ -55,6 +55,7 @@ __all__ = [
     "check_ratios",
     "robustness_check",
     "beta_iteration",
+    "fixed_beta",
     "iteration_table_markdown",
     "plot_robustness",
 ]
@@ -362,7 +363,8 @@ class BetaIteration:
         Every design evaluated, in order.
     limited_by : str | None
         "beta_min" if even ``beta_min`` did not cross (performance-limited, not
-        robustness-limited); None otherwise.
+        robustness-limited); "fixed" for :func:`fixed_beta` (no iteration: ``check`` may
+        say crossed); None otherwise.
     """
 
     design: ChannelDesign
@@ -371,6 +373,41 @@ class BetaIteration:
     beta_crossing: float | None
     rows: tuple[IterationRow, ...]
     limited_by: str | None = None
+
+
+def _design_and_check(P: Any, W: Any, f_hz: np.ndarray, frfs: Mapping[str, Any] | Sequence[Any], beta: float,
+                      rule: SpikeRule, design_kwargs: Mapping[str, Any], iteration: int, phase: str
+                      ) -> tuple[IterationRow, ChannelDesign | None, RobustnessCheck | None]:
+    """Synthesis at ``beta`` and its robustness check, as one iteration-table row."""
+    try:
+        design = mixed_sensitivity(P, W, beta, **design_kwargs)
+    except SynthesisError as exc:
+        return (IterationRow(iteration, phase, beta, np.nan, 0, 0, 0.0, 0, np.nan, FAILED,
+                             note=" ".join(str(exc).split())[:200]), None, None)
+    chk = robustness_check(design, f_hz, frfs, rule)
+    row = IterationRow(iteration, phase, beta, design.gamma, chk.n_cross, chk.longest_run, chk.max_share,
+                       int(chk.coincident_lines.size), chk.max_ratio, chk.verdict, max_trend=chk.max_trend)
+    return row, design, chk
+
+
+def fixed_beta(P: Any, W: Any, f_hz: np.ndarray, frfs: Mapping[str, Any] | Sequence[Any], beta: float, *,
+               rule: SpikeRule = SpikeRule(), design_kwargs: Mapping[str, Any] | None = None) -> BetaIteration:
+    """The design at a given beta and its robustness check, without iterating.
+
+    For studies of the performance/robustness trade-off: the result says whether the check
+    passes (``result.check.verdict``) but is returned either way (``limited_by = "fixed"``).
+
+    Raises
+    ------
+    SynthesisError
+        No verified controller at this beta.
+    """
+    row, design, chk = _design_and_check(P, W, f_hz, frfs, float(beta), rule, dict(design_kwargs or {}), 1,
+                                         "fixed")
+    if design is None or chk is None:
+        raise SynthesisError(f"no controller at beta = {beta:g}: {row.note}")
+    return BetaIteration(design=design, beta=float(beta), check=chk, beta_crossing=None, rows=(row,),
+                         limited_by="fixed")
 
 
 def beta_iteration(P: Any, W: Any, f_hz: np.ndarray, frfs: Mapping[str, Any] | Sequence[Any],
@@ -428,17 +465,9 @@ def beta_iteration(P: Any, W: Any, f_hz: np.ndarray, frfs: Mapping[str, Any] | S
         if len(rows) >= max_designs:
             raise RobustnessError(f"beta iteration stopped after {max_designs} designs:\n"
                                   + iteration_table_markdown(rows))
-        try:
-            design = mixed_sensitivity(P, W, beta, **kwargs)
-        except SynthesisError as exc:
-            rows.append(IterationRow(len(rows) + 1, phase, beta, np.nan, 0, 0, 0.0, 0, np.nan,
-                                     FAILED, note=" ".join(str(exc).split())[:200]))
-            return False
-        chk = robustness_check(design, f_hz, frfs, rule)
-        rows.append(IterationRow(len(rows) + 1, phase, beta, design.gamma, chk.n_cross,
-                                 chk.longest_run, chk.max_share, int(chk.coincident_lines.size),
-                                 chk.max_ratio, chk.verdict, max_trend=chk.max_trend))
-        if chk.crossed:
+        row, design, chk = _design_and_check(P, W, f_hz, frfs, beta, rule, kwargs, len(rows) + 1, phase)
+        rows.append(row)
+        if chk is None or chk.crossed:
             return False
         found[beta] = (design, chk)
         return True

@@ -2,6 +2,7 @@
 
     sprayboom run --out DIR                      the main job
     sprayboom identify --out DIR [--fmu BoomPlant.fmu] [--set parameter=value ...]
+    sprayboom tradeoff --out DIR [--betas 0.5,1,2 ...]   robustness vs tip reduction
     sprayboom simulate SYSTEM.ssp --stop-time T --step-size H --output result.csv
                       [--set Component.variable=value ...] [--input file.csv]
 """
@@ -37,6 +38,16 @@ def _assignments(items: list[str]) -> dict[str, Any]:
             raise SystemDescriptionError(f"--set {item!r}: expected Component.variable=value")
         out[name.strip()] = _value(value.strip())
     return out
+
+
+def _beta_list(text: str) -> tuple[float, ...]:
+    try:
+        values = tuple(float(v) for v in text.split(","))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"--betas {text!r}: expected numbers separated by commas") from None
+    if not values or any(not v > 0 for v in values):
+        raise argparse.ArgumentTypeError(f"--betas {text!r}: every beta must be > 0")
+    return values
 
 
 def simulate_command(args: argparse.Namespace) -> int:
@@ -120,6 +131,13 @@ def main(argv: list[str] | None = None) -> int:
     ident.add_argument("--rms-m", type=float, help="excitation RMS [m]")
     ident.add_argument("--band", type=float, nargs=2, metavar=("F_MIN", "F_MAX"), help="excited band [Hz]")
     ident.add_argument("--workers", type=int, help="parallel processes")
+    trade = commands.add_parser("tradeoff", help="designs at fixed betas against the beta iteration, "
+                                                 "validated on the nonlinear plant")
+    trade.add_argument("--out", type=Path, required=True, help="output folder")
+    trade.add_argument("--betas", type=_beta_list, help="comma-separated fixed betas (default: "
+                                                        "0.5,0.7,1,1.4,2,2.8,4)")
+    trade.add_argument("--duration", type=float, default=60.0, help="length of each validation run [s]")
+    trade.add_argument("--no-variants", action="store_true", help="skip the plant variants")
     args = parser.parse_args(argv)
     try:
         if args.command == "run":
@@ -130,6 +148,13 @@ def main(argv: list[str] | None = None) -> int:
             return 0
         if args.command == "identify":
             return identify_command(args)
+        if args.command == "tradeoff":
+            from sprayboom.tradeoff import DEFAULT_BETAS, beta_tradeoff
+
+            beta_tradeoff(args.out, args.betas or DEFAULT_BETAS, duration_s=args.duration,
+                          variants=not args.no_variants)
+            print(f"results in {args.out}: tradeoff.md, tradeoff.json, tradeoff.png")
+            return 0
         return simulate_command(args)
     except (SystemDescriptionError, FMUError, FileNotFoundError, ValueError) as exc:
         print(f"sprayboom: error: {exc}", file=sys.stderr)

@@ -104,7 +104,10 @@ def run_main_job(out_dir: str | Path, identification: IdentificationSettings = I
         "# sprayboom main job",
         "",
         f"Tip RMS reduction on the rough track at {rough.off.speed_m_s * 3.6:.0f} km/h: "
-        f"{rough.reduction[0]:.2f} (left), {rough.reduction[1]:.2f} (right), {rough.reduction_mean:.2f} both tips.",
+        f"{rough.reduction[0]:.2f} (left), {rough.reduction[1]:.2f} (right), {rough.reduction_mean:.2f} both tips "
+        f"(the paper: almost 3; {'reached' if min(rough.reduction) >= 3.0 else 'not reached'} here). "
+        f"Robustness check of the design: {result.translation.iteration.check.verdict} (translation), "
+        f"{result.rotation.iteration.check.verdict} (rotation); `sprayboom tradeoff` shows what lower betas give.",
         "",
         "## Identification",
         "",

@@ -69,3 +69,14 @@ def test_committed_default_design_is_the_pipelines(plant_fmu):
         a, b = getattr(fresh, key), getattr(committed, key)
         assert a.shape == b.shape, key
         np.testing.assert_allclose(a, b, rtol=1e-7, atol=1e-9 * np.abs(b).max(), err_msg=key)
+
+
+def test_fixed_beta_setting_designs_both_channels_at_the_given_betas(plant_fmu):
+    ident = identify(plant_fmu(2), QUICK)
+    design = design_controller(ident, DesignSettings(beta=(1.0, 1.5)))
+    for name, beta in (("translation", 1.0), ("rotation", 1.5)):
+        it = design.channel(name).iteration
+        assert it.beta == beta and it.limited_by == "fixed" and len(it.rows) == 1
+        assert it.check.verdict in ("crossed", "robust", "far_below")  # reported, not enforced
+    assert design.loop_check.stable
+    assert design.document.provenance["settings"]["beta"] == [1.0, 1.5]

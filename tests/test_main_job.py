@@ -43,3 +43,31 @@ def test_controller_is_stable_on_the_nonlinear_plant(job):
         assert row["on"]["stable"] and not row["on"]["end_stop_contact"]
         assert row["on"]["pressure_max"] <= 130e5
     assert rows[("rough", "nominal")]["reduction_both_tips"] > 1.0  # it helps
+
+
+def test_tradeoff_command_refuses_bad_betas(capsys):
+    from sprayboom.cli import main
+
+    with pytest.raises(SystemExit):
+        main(["tradeoff", "--out", "unused", "--betas", "1,x"])
+    assert "--betas '1,x': expected numbers" in capsys.readouterr().err
+    with pytest.raises(SystemExit):
+        main(["tradeoff", "--out", "unused", "--betas", "1,-2"])
+    assert "every beta must be > 0" in capsys.readouterr().err
+
+
+def test_tradeoff_reports_the_check_and_the_plant_for_each_beta(tmp_path):
+    from sprayboom.tradeoff import beta_tradeoff
+
+    rows = beta_tradeoff(tmp_path, betas=(1.0,), identification=QUICK, duration_s=12.0, variants=False)
+    assert [r.label for r in rows] == ["beta iteration", "beta 1"]
+    iterated, fixed = rows
+    assert fixed.beta == (1.0, 1.0)
+    assert all(v in ("crossed", "robust", "far_below") for v in iterated.verdict + fixed.verdict)
+    assert "crossed" not in iterated.verdict  # the iteration's own design passes its check
+    for r in rows:
+        assert r.stable_everywhere and r.reduction_both_tips > 1.0
+    table = (tmp_path / "tradeoff.md").read_text()
+    assert "| beta iteration |" in table and "| beta 1 |" in table
+    assert (tmp_path / "tradeoff.png").stat().st_size > 10_000
+    assert len(json.loads((tmp_path / "tradeoff.json").read_text())) == 2

@@ -14,6 +14,7 @@ from controller.robustness import (
     SpikeRule,
     beta_iteration,
     check_ratios,
+    fixed_beta,
     iteration_table_markdown,
     longest_run,
     multiplicative_error,
@@ -209,6 +210,17 @@ def test_beta_iteration_from_above_lowers_beta(iteration):
     res = beta_iteration(P, WEIGHT, F_LINES, frfs, beta_start=8.0)
     assert res.rows[0].verdict != "crossed"
     assert res.beta == pytest.approx(ref.beta, rel=0.03)
+
+
+def test_fixed_beta_designs_at_that_beta_and_reports_the_check(iteration):
+    P, frfs, ref = iteration
+    low = fixed_beta(P, WEIGHT, F_LINES, frfs, 0.5 * ref.beta)
+    assert low.beta == 0.5 * ref.beta and low.design.beta == low.beta and low.limited_by == "fixed"
+    assert low.check.crossed  # below the iteration's result the check must cross ...
+    assert len(low.rows) == 1 and low.rows[0].phase == "fixed" and low.rows[0].verdict == "crossed"
+    high = fixed_beta(P, WEIGHT, F_LINES, frfs, 2.0 * ref.beta)
+    assert not high.check.crossed  # ... and above it not
+    assert high.design.gamma > low.design.gamma
 
 
 def test_iteration_table_markdown(iteration):

@@ -1,0 +1,50 @@
+"""Wall time of the main job, ``sprayboom run``, at its default settings (target: under 3 min here).
+
+    python benchmarks/main_job.py [--out DIR]
+
+Runs the command as a user would (a fresh process, default settings: build, identification,
+design with the beta iteration, 14 validation runs of 60 s) and prints the wall time of each
+stage from its log lines, the total, and the headline numbers of the summary.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import re
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--out", type=Path, help="keep the results here (default: a temporary folder)")
+    args = parser.parse_args()
+    with tempfile.TemporaryDirectory() as tmp:
+        out = args.out or Path(tmp) / "run"
+        start = time.perf_counter()
+        proc = subprocess.run([sys.executable, "-m", "sprayboom.cli", "run", "--out", str(out)],
+                              capture_output=True, text=True)
+        wall = time.perf_counter() - start
+        if proc.returncode:
+            sys.exit(f"sprayboom run failed ({proc.returncode}):\n{proc.stdout}\n{proc.stderr}")
+        summary = json.loads((out / "summary.json").read_text())
+    print("| stage | wall [s] |\n|---|---:|")
+    previous = 0.0
+    for stage, seconds in re.findall(r"^\[(\w+)\] .*\(([\d.]+) s\)$", proc.stdout, re.MULTILINE):
+        print(f"| {stage} | {float(seconds):.1f} |")
+        previous += float(seconds)
+    print(f"| other (start-up, summary) | {wall - previous:.1f} |")
+    print(f"| **total** | **{wall:.1f}** |")
+    rough = next(v for v in summary["validation"] if v["track"] == "rough" and v["variant"] == "nominal")
+    print(f"\nsprayboom run at the default settings: {wall:.1f} s wall on {os.cpu_count()} cores (target < 180 s); "
+          f"rough-track tip reduction {rough['reduction'][0]:.2f} / {rough['reduction'][1]:.2f}, "
+          f"beta {summary['design']['translation']['beta']:.3g} / {summary['design']['rotation']['beta']:.3g}")
+
+
+if __name__ == "__main__":
+    main()
