@@ -5,12 +5,15 @@
 Our master (Gauss-Seidel and Jacobi), libcosim through libcosimpy (its fixed-step algorithm),
 and fmpy's SSP simulator (fmpy.ssp.simulation.simulate_ssp), each on BoomSuspension.ssp (FMI 2
 variant: libcosim and fmpy's SSP simulator take FMI 2 only). Wall time includes loading and
-initialising the FMUs. Target: ours at least 100x real time and faster than libcosim.
+initialising the FMUs. Each master runs ``--repeat`` times, interleaved, and the table gives
+the fastest run (the least disturbed by other load on a shared machine) and the median.
+Target: ours at least 100x real time and faster than libcosim.
 """
 
 from __future__ import annotations
 
 import argparse
+import statistics
 import tempfile
 import time
 from pathlib import Path
@@ -55,23 +58,31 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--fmu-dir", type=Path, help="folder with fmi2/<Model>.fmu (default: build them)")
     parser.add_argument("--seconds", type=float, default=30.0, help="simulated time per run [s]")
+    parser.add_argument("--repeat", type=int, default=3, help="runs per master")
     args = parser.parse_args()
+    fmpy_seconds = min(args.seconds, 10.0)
     with tempfile.TemporaryDirectory() as tmp:
         fmu_dir = args.fmu_dir or Path(tmp) / "fmus"
         if not args.fmu_dir:
             for model in MODELS:
                 build_model(model, fmu_dir, (2,))
         ssp = write_ssp(boom_suspension(fmu_dir, 2, controller_enabled=True), Path(tmp) / "BoomSuspension.ssp")
-        rows = [("ours, Gauss-Seidel", ours(ssp, args.seconds, "gauss-seidel")),
-                ("ours, Jacobi", ours(ssp, args.seconds, "jacobi")),
-                ("libcosim (libcosimpy)", libcosim(ssp, args.seconds)),
-                ("fmpy simulate_ssp", fmpy_ssp(ssp, min(args.seconds, 10.0)))]
-    print(f"four-FMU closed loop, 1 ms step, {args.seconds:g} s simulated (fmpy: {min(args.seconds, 10.0):g} s)")
-    print("| master | wall [s] | real-time factor | us per step |")
-    print("|---|---|---|---|")
-    for name, wall in rows:
-        simulated = min(args.seconds, 10.0) if name.startswith("fmpy") else args.seconds
-        print(f"| {name} | {wall:.2f} | {simulated / wall:.0f}x | {wall / (simulated / STEP) * 1e6:.1f} |")
+        masters = [("ours, Gauss-Seidel", args.seconds, lambda: ours(ssp, args.seconds, "gauss-seidel")),
+                   ("ours, Jacobi", args.seconds, lambda: ours(ssp, args.seconds, "jacobi")),
+                   ("libcosim (libcosimpy)", args.seconds, lambda: libcosim(ssp, args.seconds)),
+                   ("fmpy simulate_ssp", fmpy_seconds, lambda: fmpy_ssp(ssp, fmpy_seconds))]
+        walls: dict[str, list[float]] = {name: [] for name, _, _ in masters}
+        for _ in range(args.repeat):
+            for name, _, run in masters:
+                walls[name].append(run())
+    print(f"four-FMU closed loop, 1 ms step, {args.seconds:g} s simulated (fmpy: {fmpy_seconds:g} s), "
+          f"best and median of {args.repeat} runs")
+    print("| master | wall, best [s] | real-time factor, best | median | us per step, best |")
+    print("|---|---|---|---|---|")
+    for name, simulated, _ in masters:
+        best, median = min(walls[name]), statistics.median(walls[name])
+        print(f"| {name} | {best:.2f} | {simulated / best:.0f}x | {simulated / median:.0f}x | "
+              f"{best / (simulated / STEP) * 1e6:.1f} |")
 
 
 if __name__ == "__main__":
