@@ -72,7 +72,7 @@ class System:
             if c.name == name:
                 return c
         raise SystemDescriptionError(f"system {self.name!r} has no component {name!r} "
-                          f"(components: {', '.join(c.name for c in self.components)})")
+                                     f"(components: {', '.join(c.name for c in self.components)})")
 
     def with_parameters(self, values: Mapping[str, Any]) -> "System":
         """A copy with ``Component.parameter`` values set (unknown components raise)."""
@@ -160,7 +160,7 @@ def check_system(system: System) -> dict[str, dict[str, VariableInfo]]:
                 raise SystemDescriptionError(f"connection {conn.source} -> {conn.target}: unknown component {comp!r}")
             if var not in variables[comp]:
                 raise SystemDescriptionError(f"connection {conn.source} -> {conn.target}: component {comp} "
-                                  f"({Path(system.component(comp).fmu).name}) has no variable {var!r}")
+                                             f"({Path(system.component(comp).fmu).name}) has no variable {var!r}")
             ends.append(variables[comp][var])
         source, target = ends
         if source.causality != "output":
@@ -178,5 +178,5 @@ def check_system(system: System) -> dict[str, dict[str, VariableInfo]]:
                                          "to convert)")
         if source.type not in ("Real", "Float64") or target.type not in ("Real", "Float64"):
             raise SystemDescriptionError(f"connection {conn.source} -> {conn.target}: only real variables can be "
-                              f"connected ({source.type} -> {target.type})")
+                                         f"connected ({source.type} -> {target.type})")
     return variables

@@ -16,19 +16,16 @@ Plant variants the design never saw (:data:`PLANT_VARIANTS`) are run the same wa
 
 from __future__ import annotations
 
-import os
-import sys
-from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any, Mapping, Sequence
 
 import numpy as np
-from tqdm import tqdm
 
 from cosim.boom import boom_suspension
 from cosim.master import simulate_system
 from cosim.tracks import BUILTIN_TRACKS
+from plant.parallel import run_parallel
 from plant.parameters import default_parameters
 
 SETTLE_S = 5.0
@@ -114,10 +111,6 @@ def run(fmu_dir: str | Path, spec: RunSpec) -> tuple[RunMetrics, np.ndarray]:
     return metrics(spec, result), result
 
 
-def _run(job: tuple[str, RunSpec]) -> tuple[RunMetrics, np.ndarray]:
-    return run(*job)
-
-
 def standard_runs(duration_s: float = 60.0, variants: bool = True) -> list[RunSpec]:
     """Both tracks with the controller off and on, and the plant variants on the rough track."""
     specs = [RunSpec(track, enabled, duration_s=duration_s) for track in (2, 1) for enabled in (False, True)]
@@ -131,22 +124,7 @@ def run_all(fmu_dir: str | Path, specs: Sequence[RunSpec], workers: int | None =
             progress: bool | None = False) -> list[tuple[RunMetrics, np.ndarray]]:
     """The runs in parallel processes, in the order of ``specs``."""
     jobs = [(str(fmu_dir), s) for s in specs]
-    workers = workers or os.cpu_count() or 1
-    bar = tqdm(total=len(jobs), unit="run", disable=(None if progress is None else not progress), file=sys.stderr)
-    try:
-        if workers == 1:
-            out = []
-            for job in jobs:
-                out.append(_run(job))
-                bar.update()
-            return out
-        with ProcessPoolExecutor(max_workers=min(workers, len(jobs))) as pool:
-            futures = [pool.submit(_run, job) for job in jobs]
-            for _ in as_completed(futures):
-                bar.update()
-            return [f.result() for f in futures]
-    finally:
-        bar.close()
+    return run_parallel(run, jobs, workers, progress, unit="run")
 
 
 @dataclass(frozen=True)

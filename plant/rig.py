@@ -8,16 +8,13 @@ plant's equations. Experiments are independent and run in parallel processes.
 
 from __future__ import annotations
 
-import os
-import sys
-from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Mapping, Sequence
 
 import numpy as np
-from tqdm import tqdm
 
+from plant.parallel import run_parallel
 from plant.simulate import simulate_plant
 
 # setpoint direction per mode: (u_left, u_right) = excitation * direction
@@ -63,10 +60,6 @@ def run_experiment(fmu_path: str | Path, name: str, period: np.ndarray, fs_hz: f
     return Experiment(name, mode, u, a, fs_hz, len(period), dict(parameters or {}))
 
 
-def _run(job: tuple) -> Experiment:
-    return run_experiment(*job)
-
-
 def run_experiments(fmu_path: str | Path, excitations: Sequence[tuple[str, np.ndarray]], fs_hz: float,
                     modes: Sequence[str], n_periods: int, parameters: Mapping[str, Any] | None = None,
                     workers: int | None = None, progress: bool | None = False) -> list[Experiment]:
@@ -77,20 +70,4 @@ def run_experiments(fmu_path: str | Path, excitations: Sequence[tuple[str, np.nd
     """
     jobs = [(str(fmu_path), name, period, fs_hz, mode, n_periods, dict(parameters or {}))
             for name, period in excitations for mode in modes]
-    workers = workers or os.cpu_count() or 1
-    bar = tqdm(total=len(jobs), unit="experiment", disable=(None if progress is None else not progress),
-               file=sys.stderr)
-    try:
-        if workers == 1 or len(jobs) == 1:
-            results = []
-            for job in jobs:
-                results.append(_run(job))
-                bar.update()
-            return results
-        with ProcessPoolExecutor(max_workers=min(workers, len(jobs))) as pool:
-            futures = [pool.submit(_run, job) for job in jobs]
-            for _ in as_completed(futures):
-                bar.update()
-            return [f.result() for f in futures]
-    finally:
-        bar.close()
+    return run_parallel(run_experiment, jobs, workers, progress, unit="experiment")

@@ -6,7 +6,6 @@ from __future__ import annotations
 import logging
 import shutil
 import zipfile
-from pathlib import Path
 
 import fmpy
 import numpy as np
