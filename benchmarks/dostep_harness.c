@@ -1,10 +1,9 @@
 /* Times fmi2DoStep of an FMU binary without any Python in the way.
- * usage: dostep_harness LIBRARY GUID RESOURCE_URI STEP_S N_STEPS
- * Prints the mean CPU time of one doStep (with the setpoint inputs changed every step). */
+ * usage: dostep_harness LIBRARY GUID RESOURCE_URI STEP_S N_STEPS INPUT_VR
+ * Prints the mean CPU time of one doStep (with the input INPUT_VR changed every step). */
 #define _POSIX_C_SOURCE 199309L
 #include <dlfcn.h>
 #include <math.h>
-#include <stdarg.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <time.h>

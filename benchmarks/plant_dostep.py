@@ -54,7 +54,7 @@ def main() -> None:
         work = Path(tmp)
         fmu_dir = args.fmu_dir or work / "fmus"
         if not args.fmu_dir:
-            build_model("BoomPlant", fmu_dir)
+            build_model("BoomPlant", fmu_dir, (2,))
         fmu2 = fmu_dir / "fmi2" / "BoomPlant.fmu"
         cost = dostep_cost_us(fmu2, work)
         solver_step = default_parameters()["solver_step"]

@@ -103,11 +103,10 @@ def plant_mimo(P_t: ct.LTI, P_r: ct.LTI) -> ct.StateSpace:
 
 
 def tustin(sys: ct.LTI, Ts: float, prewarp_hz: float | None = None) -> ct.StateSpace:
-    """Bilinear transform ``s = c (z-1)/(z+1)`` of a continuous system (see module docstring).
-
-    With ``h = 2/c``: ``Ad = M (I + h/2 A)``, ``Bd = M B h``, ``Cd = C M``,
-    ``Dd = D + h/2 C M B``, ``M = (I - h/2 A)^-1`` (the balanced form whose transfer function
-    is exactly ``H(c (z-1)/(z+1))``).
+    """Bilinear transform ``s = c (z-1)/(z+1)`` of a continuous system (see module docstring),
+    by python-control's ``sample_system`` (method "bilinear"), whose balanced form
+    ``Ad = M (I + h/2 A)``, ``Bd = M B h``, ``Cd = C M``, ``Dd = D + h/2 C M B``,
+    ``M = (I - h/2 A)^-1``, ``h = 2/c`` has exactly the transfer function ``H(c (z-1)/(z+1))``.
 
     Parameters
     ----------
@@ -122,22 +121,15 @@ def tustin(sys: ct.LTI, Ts: float, prewarp_hz: float | None = None) -> ct.StateS
     s = ct.ss(sys)
     if not s.isctime(strict=True):
         raise ValueError("tustin() needs a continuous-time system")
-    if prewarp_hz is None:
-        c = 2.0 / Ts
-    else:
+    wp = None
+    if prewarp_hz is not None:
         wp = 2 * math.pi * prewarp_hz
         if not 0 < wp * Ts / 2 < math.pi / 2:
             raise ValueError(f"prewarp_hz must lie in (0, {0.5 / Ts}) Hz, got {prewarp_hz!r}")
-        c = wp / math.tan(wp * Ts / 2)
-    h = 2.0 / c
-    n = s.nstates
-    A, B, C, D = (np.asarray(s.A, float), np.asarray(s.B, float), np.asarray(s.C, float),
-                  np.asarray(s.D, float))
-    if n == 0:
-        return ct.ss(np.zeros((0, 0)), np.zeros((0, s.ninputs)), np.zeros((s.noutputs, 0)), D,
+    if s.nstates == 0:
+        return ct.ss(np.zeros((0, 0)), np.zeros((0, s.ninputs)), np.zeros((s.noutputs, 0)), np.asarray(s.D, float),
                      Ts)
-    M = np.linalg.inv(np.eye(n) - (h / 2) * A)
-    return ct.ss(M @ (np.eye(n) + (h / 2) * A), M @ B * h, C @ M, D + (h / 2) * C @ M @ B, Ts)
+    return ct.sample_system(s, Ts, method="bilinear", prewarp_frequency=wp)
 
 
 @dataclass(frozen=True, eq=False)

@@ -19,14 +19,12 @@ import numpy as np
 
 from controller.assemble import (DiscreteController, LoopCheck, channel_provenance, check_loop,
                                  discretise_controller, plant_mimo, to_controller_design)
-from controller.hinf import ChannelDesign, loop_margins, sensitivity_weight
+from controller.hinf import ChannelDesign, sensitivity_weight
 from controller.frf import FRF
-from controller.identify import Channel, Identification
+from controller.identify import CHANNELS, Channel, Identification
 from controller.robustness import (BetaIteration, SpikeRule, beta_iteration, fixed_beta, iteration_table_markdown,
                                    plot_robustness)
 from fmubuild.controller_design import ControllerDesign
-
-CHANNELS = ("translation", "rotation")
 
 
 @dataclass(frozen=True)
@@ -84,12 +82,10 @@ class DesignSettings:
 
 @dataclass(frozen=True, eq=False)
 class ChannelResult:
-    """One channel's design: the model, the washout, the iteration and k = k_d H."""
+    """One channel's design: the model, the iteration (on H P, with the weight W) and k = k_d H."""
 
     name: str
     model: ct.TransferFunction  # identified P (setpoint -> acceleration, modal)
-    washout: ct.TransferFunction  # H
-    weight: ct.LTI  # W
     iteration: BetaIteration
     controller: ct.StateSpace  # k = k_d H, paper convention u = -k y
 
@@ -98,10 +94,8 @@ class ChannelResult:
         return self.iteration.design
 
     def loop(self, f_hz: np.ndarray) -> dict[str, np.ndarray]:
-        """|S|, |T| of the loop k P with the identified model on ``f_hz``."""
-        s = 2j * np.pi * np.asarray(f_hz, dtype=float)
-        L = np.array([complex(self.controller(x) * self.model(x)) for x in s])
-        return {"S": np.abs(1 / (1 + L)), "T": np.abs(L / (1 + L))}
+        """|S|, |T| of the loop k P = k_d (H P) with the identified model on ``f_hz``."""
+        return {"S": np.abs(self.design.S(f_hz)), "T": np.abs(self.design.T(f_hz))}
 
 
 @dataclass(frozen=True, eq=False)
@@ -144,7 +138,7 @@ def design_channel(channel: Channel, settings: DesignSettings = DesignSettings()
     W = sensitivity_weight(settings.band_hz[0], settings.band_hz[1], settings.depth, settings.peak,
                            order=settings.weight_order)
     f = channel.average.frequencies_hz
-    h_jw = np.array([complex(H(2j * np.pi * x)) for x in f])
+    h_jw = np.asarray(H(2j * np.pi * f)).reshape(-1)
     frfs = {m.name.split(" ")[0]: np.where(informative_lines(m, settings.min_line_power), m.values * h_jw, np.nan)
             for m in channel.average.members}  # FRFs of H P; NaN: lines the excitation hardly drives
     kwargs = {} if settings.t_corner_hz is None else {"t_corner": 2 * np.pi * settings.t_corner_hz}
@@ -155,7 +149,7 @@ def design_channel(channel: Channel, settings: DesignSettings = DesignSettings()
         beta = settings.beta[CHANNELS.index(channel.name)]
         iteration = fixed_beta(H * P, W, f, frfs, beta, rule=settings.rule, design_kwargs=kwargs)
     k = ct.ss(iteration.design.K) * ct.ss(H)
-    return ChannelResult(channel.name, P, H, W, iteration, k)
+    return ChannelResult(channel.name, P, iteration, k)
 
 
 def design_controller(ident: Identification, settings: DesignSettings = DesignSettings()) -> Design:
@@ -194,7 +188,7 @@ def design_table(design: Design) -> str:
     for name in CHANNELS:
         res = design.channel(name)
         d = res.design
-        m = loop_margins(res.controller, res.model)
+        m = res.design.margins
         loop = res.loop(f)
         lines.append(f"| {name} | {res.iteration.beta:.3g} | {res.iteration.check.verdict} | {d.gamma:.3g} | "
                      f"{d.gamma_verified:.3g} | "
@@ -230,7 +224,7 @@ def plot_design(design: Design, folder: Path) -> list[Path]:
     for ax, name in zip(axes, CHANNELS):
         res = design.channel(name)
         loop = res.loop(f)
-        target = np.array([1 / abs(complex(res.weight(2j * np.pi * x))) for x in f])
+        target = 1 / np.abs(np.asarray(res.design.W(2j * np.pi * f)).reshape(-1))
         ax.loglog(f, loop["S"], label="|S|")
         ax.loglog(f, loop["T"], label="|T|")
         ax.loglog(f, target, "k--", lw=0.8, label="1/|W| (target for |S|)")
@@ -251,7 +245,7 @@ def design_summary(design: Design) -> dict[str, Any]:
                            "loop_stable_on_model": bool(design.loop_check.stable)}
     for name in CHANNELS:
         res = design.channel(name)
-        m = loop_margins(res.controller, res.model)
+        m = res.design.margins
         out[name] = {"beta": res.iteration.beta, "gamma": res.design.gamma,
                      "gamma_verified": res.design.gamma_verified, "order": res.controller.nstates,
                      "phase_margin_deg": m.phase_margin, "modulus_margin": m.modulus_margin,

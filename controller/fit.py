@@ -695,15 +695,22 @@ def fit_rational(
         stabilised=stabilised,
         notes=tuple(notes),
     )
-    if require_stable and not stable:
+    if require_stable:
+        require_stable_fit(fit)
+    return fit
+
+
+def require_stable_fit(fit: RationalFit) -> RationalFit:
+    """``fit`` itself if all its poles have Re < 0; else UnstableFitError naming the poles."""
+    if not fit.stable:
         bad = fit.unstable_poles
         msg = (
-            f"fitted order-{n} model is unstable: {bad.size} pole(s) with Re >= 0: "
+            f"fitted order-{fit.order} model is unstable: {bad.size} pole(s) with Re >= 0: "
             + ", ".join(_format_pole(q) for q in bad)
-            + f" (fit error {fit_error:.3e})"
+            + f" (fit error {fit.fit_error:.3e})"
         )
-        if notes:
-            msg += "; " + "; ".join(notes)
+        if fit.notes:
+            msg += "; " + "; ".join(fit.notes)
         raise UnstableFitError(fit, msg)
     return fit
 

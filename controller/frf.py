@@ -550,8 +550,21 @@ class AveragedFRF:
         return float(np.median(self.spread))
 
 
+def running_median(values: np.ndarray, window: int) -> np.ndarray:
+    """Median of each valid line and its valid neighbours (``window`` valid lines, fewer at the
+    ends); invalid (NaN) lines stay NaN and are skipped, so unexcited lines do not thin it."""
+    values = np.asarray(values, dtype=float)
+    valid = np.flatnonzero(np.isfinite(values))
+    compact = values[valid]
+    half = window // 2
+    out = np.full(values.shape, np.nan)
+    for j, k in enumerate(valid):
+        out[k] = np.median(compact[max(0, j - half): j + half + 1])
+    return out
+
+
 def common_lines(frfs: Sequence[FRF]) -> np.ndarray:
-    """Lines present in every FRF (sorted)."""
+    """Lines present in every FRF (or FRFMatrix), sorted."""
     if not frfs:
         raise FRFError("frfs is empty")
     lines = frfs[0].lines

@@ -36,6 +36,7 @@ Units: frequencies in Hz are called ``f_*``/``*_hz``; angular frequencies [rad/s
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from functools import cached_property
 from typing import Sequence
 
 import control as ct
@@ -801,9 +802,13 @@ class ChannelDesign:
     order: int
     closed_loop_poles: np.ndarray
     stable: bool
-    margins: Margins
     frequency_scale: float
     attempts: tuple[SynthesisAttempt, ...] = field(default=())
+
+    @cached_property
+    def margins(self) -> Margins:
+        """Margins of ``L = K P`` (computed on first use: the beta iteration discards most designs)."""
+        return loop_margins(self.K, self.P)
 
     def loop(self, f_hz: np.ndarray) -> np.ndarray:
         """Loop gain ``L = k P`` at the frequencies ``f_hz`` [Hz]."""
@@ -1018,5 +1023,5 @@ def mixed_sensitivity(P: ct.LTI, W: ct.LTI, beta: float, *, t_corner: float | No
                          gamma_opt=sol.gamma_opt, gamma_sb10ad=sol.gamma_sb10ad,
                          gamma_verified=float(gamma_verified), paper_norm=ver.norm,
                          order=K.nstates, closed_loop_poles=ver.closed_loop_poles,
-                         stable=ver.stable, margins=loop_margins(K, Ptf),
+                         stable=ver.stable,
                          frequency_scale=ws, attempts=sol.attempts)

@@ -19,7 +19,7 @@ from __future__ import annotations
 
 import json
 import time
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, replace
 from datetime import datetime, timezone
 from pathlib import Path
 from typing import Any, Mapping
@@ -27,9 +27,10 @@ from typing import Any, Mapping
 import numpy as np
 
 from controller.excitation import Excitation, standard_excitations
-from controller.fit import OrderRow, RationalFit, UnstableFitError, fit_rational, format_order_table, order_table
-from controller.frf import (FRF, AveragedFRF, Decoupled, average_frf, decouple, measure_frf, measure_frf_matrix,
-                            to_modal)
+from controller.fit import (OrderRow, RationalFit, UnstableFitError, fit_rational, format_order_table, order_table,
+                            require_stable_fit)
+from controller.frf import (FRF, AveragedFRF, Decoupled, average_frf, common_lines, coupling_summary, decouple,
+                            distortion_summary, measure_frf, measure_frf_matrix, running_median, to_modal)
 from controller.provenance import software_versions
 from plant.parameters import check_parameters, default_parameters
 from plant.rig import Experiment, run_experiments
@@ -105,9 +106,7 @@ class Channel:
     orders: tuple[OrderRow, ...]
 
     def spread_median(self, band_hz: tuple[float, float] | None = None) -> float:
-        f = self.average.frequencies_hz
-        inside = np.ones(f.size, bool) if band_hz is None else (f >= band_hz[0]) & (f <= band_hz[1])
-        return float(np.median(self.average.spread[inside]))
+        return distortion_summary(self.average, band_hz)
 
 
 @dataclass(frozen=True)
@@ -127,18 +126,7 @@ class Identification:
 
     def decoupling_ratio(self, band_hz: tuple[float, float], statistic: str = "median") -> float:
         """Off-diagonal over diagonal of U^T G V of the mean 2x2 FRF, over ``band_hz``."""
-        d = self.decoupled_average
-        inside = (d.frequencies_hz >= band_hz[0]) & (d.frequencies_hz <= band_hz[1])
-        values = d.ratio[inside]
-        return float(np.median(values) if statistic == "median" else np.max(values))
-
-
-def _smoothed(values: np.ndarray, half_width: int) -> np.ndarray:
-    """Running median over +-half_width lines (a robust local level of the spread)."""
-    out = np.empty_like(values)
-    for k in range(values.size):
-        out[k] = np.median(values[max(0, k - half_width): k + half_width + 1])
-    return out
+        return coupling_summary(self.decoupled_average, band_hz, statistic)
 
 
 def fit_weights(average: AveragedFRF, half_width: int = 5) -> np.ndarray:
@@ -151,7 +139,7 @@ def fit_weights(average: AveragedFRF, half_width: int = 5) -> np.ndarray:
     """
     m = len(average.members)
     own = np.asarray(average.spread, dtype=float)
-    spread = np.maximum.reduce([own, _smoothed(own, half_width), np.asarray(average.noise_spread)])
+    spread = np.maximum.reduce([own, running_median(own, 2 * half_width + 1), np.asarray(average.noise_spread)])
     std = np.abs(average.frf.values) * spread / np.sqrt(m - 1)
     return 1.0 / np.maximum(std, 1e-12 * np.abs(average.frf.values).max())
 
@@ -161,14 +149,15 @@ def _channel(name: str, frfs: list[FRF], order: int, settings: IdentificationSet
     f, sigma = average.frequencies_hz, average.frf.values
     weights = fit_weights(average) if settings.weighting == "uncertainty" else np.ones(f.size)
     band = settings.fit_band_hz
-    fit = fit_rational(f, sigma, order, weights=weights, band_hz=band,  # unstable: UnstableFitError
+    rows = order_table(f, sigma, orders=range(2, 9), weights=weights, band_hz=band,
                        min_damping=settings.min_pole_damping)
+    chosen = [r.fit for r in rows if r.order == order]
+    fit = require_stable_fit(chosen[0] if chosen else fit_rational(f, sigma, order, weights=weights, band_hz=band,
+                                                                  min_damping=settings.min_pole_damping))
     weak = fit.poles[-fit.poles.real < settings.min_pole_damping * np.abs(fit.poles)]
     if weak.size:
         raise UnstableFitError(fit, f"{name}: order-{order} fit has poles damped less than "
                                     f"{settings.min_pole_damping}: {', '.join(f'{p:.4g} rad/s' for p in weak)}")
-    rows = order_table(f, sigma, orders=range(2, 9), weights=weights, band_hz=band,
-                       min_damping=settings.min_pole_damping)
     return Channel(name, tuple(frfs), average, fit, weights, tuple(rows))
 
 
@@ -215,13 +204,9 @@ def identify(fmu_path: str | Path, settings: IdentificationSettings = Identifica
                                max_periods=settings.n_periods, name=f"G {e.name}")
         matrices.append(g)
         decoupled.append(decouple(g))
-    common_lines = matrices[0].lines
-    for g in matrices[1:]:
-        common_lines = np.intersect1d(common_lines, g.lines)
-    mean_g = np.mean([g.values[np.isin(g.lines, common_lines)] for g in matrices], axis=0)
-    average_decoupled = decouple(mean_g)
-    average_decoupled = Decoupled(average_decoupled.values, average_decoupled.row_ratio,
-                                  common_lines * fs / n, common_lines, "mean G")
+    lines = common_lines(matrices)
+    mean_g = np.mean([g.values[np.isin(g.lines, lines)] for g in matrices], axis=0)
+    average_decoupled = replace(decouple(mean_g), frequencies_hz=lines * fs / n, lines=lines, name="mean G")
     translation = _channel("translation", frfs["translation"], settings.fit_orders[0], settings)
     rotation = _channel("rotation", frfs["rotation"], settings.fit_orders[1], settings)
     return Identification(settings, {**default_parameters(), **parameters}, tuple(excitations), translation,
@@ -335,3 +320,13 @@ def plot_identification(ident: Identification, path: str | Path) -> Path:
     fig.savefig(path, dpi=110)
     plt.close(fig)
     return Path(path)
+
+
+def write_identification(ident: Identification, folder: str | Path) -> list[Path]:
+    """The identification's files in ``folder``: identified_model.json, identification.png (Fig. 2)
+    and identification.md (summary and order tables)."""
+    folder = Path(folder)
+    report = folder / "identification.md"
+    report.write_text(f"# Identification\n\n{summary_table(ident)}\n\n{order_tables(ident)}\n", encoding="utf-8")
+    return [write_model(ident, folder / "identified_model.json"),
+            plot_identification(ident, folder / "identification.png"), report]

@@ -41,6 +41,7 @@ from typing import Any, Mapping, Sequence
 
 import numpy as np
 
+from controller.frf import running_median
 from controller.hinf import ChannelDesign, SynthesisError, mixed_sensitivity
 
 __all__ = [
@@ -145,6 +146,9 @@ class RobustnessCheck:
         ``|Delta_M,i| |T|`` per excitation (NaN on invalid lines).
     crossing : dict[str, np.ndarray]
         Boolean masks of lines above the bound.
+    counted : dict[str, np.ndarray]
+        Boolean masks of the crossing lines that a rule counts (part of a run, coincident,
+        under a crossing trend, or all of them under the share rule); the rest are tolerated spikes.
     stats : tuple[ExcitationStats, ...]
     coincident_lines : np.ndarray
         Indices of lines above the bound for at least ``rule.min_coincident`` excitations.
@@ -160,6 +164,7 @@ class RobustnessCheck:
     bound: np.ndarray
     ratio: dict[str, np.ndarray]
     crossing: dict[str, np.ndarray]
+    counted: dict[str, np.ndarray]
     stats: tuple[ExcitationStats, ...]
     coincident_lines: np.ndarray
     max_ratio: float
@@ -229,33 +234,28 @@ def _run_mask(mask: np.ndarray, min_run: int) -> np.ndarray:
     return out
 
 
-def running_median(values: np.ndarray, window: int) -> np.ndarray:
-    """Median of each valid line and its valid neighbours (``window`` valid lines, fewer at the
-    ends); invalid (NaN) lines stay NaN and are skipped, so unexcited lines do not thin it."""
-    values = np.asarray(values, dtype=float)
-    valid = np.flatnonzero(np.isfinite(values))
-    compact = values[valid]
-    half = window // 2
-    out = np.full(values.shape, np.nan)
-    for j, k in enumerate(valid):
-        out[k] = np.median(compact[max(0, j - half): j + half + 1])
-    return out
-
-
 def check_ratios(ratio: Mapping[str, np.ndarray], rule: SpikeRule = SpikeRule()
                  ) -> tuple[tuple[ExcitationStats, ...], np.ndarray, float, str]:
     """Apply the spike rule to ratios ``|Delta_i| |T|`` on common lines (NaN = invalid line).
 
     Returns (stats, coincident_line_indices, max_ratio, verdict).
     """
+    return _apply_rule(ratio, rule)[:4]
+
+
+def _apply_rule(ratio: Mapping[str, np.ndarray], rule: SpikeRule
+                ) -> tuple[tuple[ExcitationStats, ...], np.ndarray, float, str, dict[str, np.ndarray],
+                           dict[str, np.ndarray]]:
+    """:func:`check_ratios`, and the crossing and counted masks per excitation."""
     stats = []
-    masks = []
+    crossing: dict[str, np.ndarray] = {}
+    trends: dict[str, np.ndarray] = {}
     max_ratio = 0.0
     for name, r in ratio.items():
         r = np.asarray(r, dtype=float)
         valid = np.isfinite(r)
         cross = valid & (np.where(valid, r, 0.0) >= 1.0)
-        masks.append(cross)
+        crossing[name] = cross
         n = int(valid.sum())
         nc = int(cross.sum())
         share = nc / n if n else 0.0
@@ -263,6 +263,7 @@ def check_ratios(ratio: Mapping[str, np.ndarray], rule: SpikeRule = SpikeRule()
         mr = float(np.max(r[valid])) if n else 0.0
         max_ratio = max(max_ratio, mr)
         trend = running_median(r, rule.trend_window) if rule.trend_window else r
+        trends[name] = trend
         mt = float(np.nanmax(trend)) if n else 0.0
         stats.append(ExcitationStats(name=name, n_lines=n, n_cross=nc, share=share,
                                      longest_run=run, max_ratio=mr,
@@ -270,8 +271,8 @@ def check_ratios(ratio: Mapping[str, np.ndarray], rule: SpikeRule = SpikeRule()
                                      share_rule=rule.max_share is not None and share > rule.max_share,
                                      max_trend=mt,
                                      trend_rule=rule.trend_window is not None and mt >= 1.0))
-    if rule.min_coincident is not None and masks:
-        counts = np.sum(np.vstack(masks), axis=0)
+    if rule.min_coincident is not None and crossing:
+        counts = np.sum(np.vstack(list(crossing.values())), axis=0)
         coincident = np.nonzero(counts >= rule.min_coincident)[0]
     else:
         coincident = np.zeros(0, dtype=int)
@@ -281,7 +282,15 @@ def check_ratios(ratio: Mapping[str, np.ndarray], rule: SpikeRule = SpikeRule()
         verdict = FAR_BELOW
     else:
         verdict = ROBUST
-    return tuple(stats), coincident, max_ratio, verdict
+    counted = {}
+    for st in stats:
+        cross = crossing[st.name]
+        mask = _run_mask(cross, rule.min_run)
+        mask[coincident] |= cross[coincident]
+        if rule.trend_window is not None:
+            mask |= cross & (np.nan_to_num(trends[st.name], nan=0.0) >= 1.0)
+        counted[st.name] = cross.copy() if st.share_rule else mask
+    return tuple(stats), coincident, max_ratio, verdict, crossing, counted
 
 
 def robustness_check(design: ChannelDesign, f_hz: np.ndarray,
@@ -310,9 +319,8 @@ def robustness_check(design: ChannelDesign, f_hz: np.ndarray,
     bound = np.where(Tm > 0, 1.0 / np.where(Tm > 0, Tm, 1.0), np.inf)
     delta = {k: multiplicative_error(v, Pjw) for k, v in named.items()}
     ratio = {k: np.abs(d) * Tm for k, d in delta.items()}
-    stats, coincident, max_ratio, verdict = check_ratios(ratio, rule)
-    crossing = {k: np.isfinite(r) & (np.nan_to_num(r, nan=0.0) >= 1.0) for k, r in ratio.items()}
-    return RobustnessCheck(f_hz=f, delta=delta, bound=bound, ratio=ratio, crossing=crossing,
+    stats, coincident, max_ratio, verdict, crossing, counted = _apply_rule(ratio, rule)
+    return RobustnessCheck(f_hz=f, delta=delta, bound=bound, ratio=ratio, crossing=crossing, counted=counted,
                            stats=stats, coincident_lines=coincident, max_ratio=max_ratio,
                            verdict=verdict, rule=rule)
 
@@ -531,7 +539,7 @@ def iteration_table_markdown(rows: Sequence[IterationRow]) -> str:
 def plot_robustness(check: RobustnessCheck, path: str | Path, *, title: str | None = None,
                     dpi: int = 120) -> Path:
     """|Delta_M,i| of each excitation and the bound 1/|T| vs frequency (log-log), one panel per
-    excitation; crossings that count (part of a run >= min_run, or coincident) as filled red
+    excitation; crossings that a rule counts (:attr:`RobustnessCheck.counted`) as filled red
     markers, tolerated isolated spikes as open markers. Written as PNG; returns the path.
 
     Uses matplotlib's object API with the Agg canvas, so no global backend state is touched.
@@ -547,16 +555,11 @@ def plot_robustness(check: RobustnessCheck, path: str | Path, *, title: str | No
     FigureCanvasAgg(fig)
     axes = fig.subplots(nrow, ncol, squeeze=False, sharex=True, sharey=True)
     f = check.f_hz
-    coincident = np.zeros(f.size, dtype=bool)
-    coincident[check.coincident_lines] = True
     for idx, name in enumerate(names):
         ax = axes[idx // ncol][idx % ncol]
         d = np.abs(check.delta[name])
-        cross = check.crossing[name]
-        counted = _run_mask(cross, check.rule.min_run) | (cross & coincident)
+        cross, counted = check.crossing[name], check.counted[name]
         st = check.stats[idx]
-        if st.share_rule:
-            counted = cross  # too many crossings: all of them count
         ax.loglog(f, d, lw=0.8, color="tab:blue", label=r"$|\Delta_{M}|$")
         ax.loglog(f, check.bound, lw=1.6, color="k", label=r"$1/|T|$")
         if np.any(cross & ~counted):

@@ -123,6 +123,8 @@ class Component:
         if self.fmi_version == 3:
             self._step_flags = [ctypes.c_bool(), ctypes.c_bool(), ctypes.c_bool(), ctypes.c_double()]
             self._step_refs = [ctypes.byref(x) for x in self._step_flags]
+        self._step_time, self._step_size = ctypes.c_double(), ctypes.c_double()
+        self._step_call = self.raw_step(self._step_time, self._step_size)
 
     def _log2(self, env, instance_name, status, category, message) -> None:
         # FMI 2 messages are printf formats. fmpy's formatting proxy keeps one logger for the
@@ -219,11 +221,10 @@ class Component:
         self.exit_initialization()
 
     def do_step(self, time: float, step_size: float) -> None:
-        """One communication step through the raw C function."""
-        if self.fmi_version == 2:
-            status = self._dll.fmi2DoStep(self._c, time, step_size, 1)
-        else:
-            status = self._dll.fmi3DoStep(self._c, time, step_size, True, *self._step_refs)
+        """One communication step through the raw C function (see :meth:`raw_step`)."""
+        self._step_time.value, self._step_size.value = time, step_size
+        function, args = self._step_call
+        status = function(*args)
         if status > 1:
             self._raise_status("doStep", status, f" at t = {time:.9g} s with step {step_size:.9g} s")
 

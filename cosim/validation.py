@@ -16,9 +16,9 @@ Plant variants the design never saw (:data:`PLANT_VARIANTS`) are run the same wa
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass, field
+from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Mapping, Sequence
+from typing import Mapping, Sequence
 
 import numpy as np
 
@@ -32,7 +32,6 @@ SETTLE_S = 5.0
 RECORD = ("BoomPlant.tip_left", "BoomPlant.tip_right", "BoomPlant.rod_left", "BoomPlant.rod_right",
           "BoomPlant.pA_left", "BoomPlant.pB_left", "BoomPlant.pA_right", "BoomPlant.pB_right",
           "BoomController.u_left", "BoomController.u_right", "Tractor.x_mount", "Tractor.psi_mount")
-TRACK_NAMES = {1: "smooth", 2: "rough"}
 
 
 def _variants() -> dict[str, dict[str, float]]:
@@ -98,7 +97,7 @@ def metrics(spec: RunSpec, result: np.ndarray) -> RunMetrics:
     contact = rod_max > 0.5 * p["stroke"] - p["stop_zone"]
     tips_bounded = max(np.abs(result["BoomPlant.tip_left"]).max(), np.abs(result["BoomPlant.tip_right"]).max()) < 0.5
     stable = bool(tips_bounded and not contact and max(growth) <= 2.0)
-    return RunMetrics(TRACK_NAMES.get(spec.track, str(spec.track)), BUILTIN_TRACKS[spec.track].speed_m_s,
+    return RunMetrics(BUILTIN_TRACKS[spec.track].name, BUILTIN_TRACKS[spec.track].speed_m_s,
                       spec.enabled, spec.variant, tuple(rms), tuple(peak), tuple(mean), rod_max, pressure,
                       bool(contact), stable)
 
@@ -194,5 +193,3 @@ def plot_tips(off: np.ndarray, on: np.ndarray, path: str | Path, title: str) -> 
     return Path(path)
 
 
-def metrics_dict(m: RunMetrics) -> dict[str, Any]:
-    return asdict(m)

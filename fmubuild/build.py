@@ -20,7 +20,7 @@ from fmubuild.compiler import compile_shared_library
 from fmubuild.controller_design import controller_table_inputs, default_design_path, read_design
 from fmubuild.model_description import (build_description, fmi2_model_description, fmi3_model_description,
                                         variables_html)
-from fmubuild.variables import ModelTable, fmu_src_dir, load_model_table
+from fmubuild.variables import MODELS, ModelTable, fmu_src_dir, load_model_table
 
 COMMON_FILES = ("fmu_core.c", "fmu_core.h", "fmu_variables.h")
 API_FILE = {2: "fmi2_api.c", 3: "fmi3_api.c"}
@@ -132,3 +132,9 @@ def build_model(model: str, out_dir: Path, fmi_versions=(2, 3), controller_desig
     """Build one model from its table in ``fmu_src/`` for the given FMI versions."""
     table, resources = model_inputs(model, controller_design)
     return [build_fmu(table, v, out_dir, resources) for v in fmi_versions]
+
+
+def build_fixed_models(out_dir: Path, fmi_versions=(2, 3)) -> list[Path]:
+    """Every model but BoomController, whose matrices come from a design built later."""
+    return [path for model in MODELS if model != "BoomController"
+            for path in build_model(model, out_dir, fmi_versions)]

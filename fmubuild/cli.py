@@ -14,8 +14,6 @@ from fmubuild.controller_design import DesignError, default_design_path, read_de
 from fmubuild.model_description import variables_markdown
 from fmubuild.variables import MODELS, VariableTableError, load_model_table
 
-BUILT_MODELS = MODELS
-
 
 def write_docs(folder: Path) -> list[Path]:
     """Write docs/<Model>.md for every model from its variable table (BoomController: the default design)."""
@@ -23,7 +21,7 @@ def write_docs(folder: Path) -> list[Path]:
 
     folder.mkdir(parents=True, exist_ok=True)
     paths = []
-    for model in BUILT_MODELS:
+    for model in MODELS:
         table = model_inputs(model)[0] if model == "BoomController" else load_model_table(model)
         path = folder / f"{model}.md"
         path.write_text(variables_markdown(table), encoding="utf-8")
@@ -42,7 +40,7 @@ def write_system_files(out: Path, versions) -> list[Path]:
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="build_fmu.py", description=__doc__)
     parser.add_argument("--out", type=Path, help="output folder; receives fmi2/ and fmi3/")
-    parser.add_argument("--model", action="append", choices=BUILT_MODELS,
+    parser.add_argument("--model", action="append", choices=MODELS,
                         help="build only this model (repeatable); default: all")
     parser.add_argument("--fmi-version", type=int, choices=(2, 3), action="append",
                         help="build only this FMI version (repeatable); default: both")
@@ -58,7 +56,7 @@ def main(argv: list[str] | None = None) -> int:
                 print(f"wrote {path}")
         if args.out:
             versions = tuple(args.fmi_version or (2, 3))
-            models = args.model or BUILT_MODELS
+            models = args.model or MODELS
             if "BoomController" in models:
                 design_path = args.controller or default_design_path()
                 design = read_design(design_path)
@@ -69,7 +67,7 @@ def main(argv: list[str] | None = None) -> int:
                 start = time.perf_counter()
                 paths = build_model(model, args.out, versions, args.controller)
                 print(f"built {', '.join(str(p) for p in paths)}  ({time.perf_counter() - start:.1f} s)")
-            if set(models) == set(BUILT_MODELS):
+            if set(models) == set(MODELS):
                 for path in write_system_files(args.out, versions):
                     print(f"wrote {path}")
     except (BuildError, VariableTableError, DesignError, FileNotFoundError) as exc:

@@ -52,10 +52,9 @@ def run_experiment(fmu_path: str | Path, name: str, period: np.ndarray, fs_hz: f
         raise ValueError(f"mode must be one of {sorted(MODES)}, not {mode!r}")
     signal = np.tile(np.asarray(period, dtype=float), n_periods)
     t = np.arange(signal.size) / fs_hz
-    direction = MODES[mode]
-    result = simulate_plant(fmu_path, t, {"u_left": direction[0] * signal, "u_right": direction[1] * signal},
-                            parameters, outputs=["a_left", "a_right"])
-    u = np.column_stack([direction[0] * signal, direction[1] * signal])
+    u = np.outer(signal, MODES[mode])
+    result = simulate_plant(fmu_path, t, {"u_left": u[:, 0], "u_right": u[:, 1]}, parameters,
+                            outputs=["a_left", "a_right"])
     a = np.column_stack([result["a_left"], result["a_right"]])
     return Experiment(name, mode, u, a, fs_hz, len(period), dict(parameters or {}))
 
@@ -68,6 +67,6 @@ def run_experiments(fmu_path: str | Path, excitations: Sequence[tuple[str, np.nd
     Returns the experiments in the order (excitation, mode) of the arguments; ``progress``
     shows a bar of finished experiments (None: only on a terminal).
     """
-    jobs = [(str(fmu_path), name, period, fs_hz, mode, n_periods, dict(parameters or {}))
+    jobs = [(str(fmu_path), name, period, fs_hz, mode, n_periods, parameters)
             for name, period in excitations for mode in modes]
     return run_parallel(run_experiment, jobs, workers, progress, unit="experiment")

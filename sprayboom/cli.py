@@ -40,6 +40,17 @@ def _assignments(items: list[str]) -> dict[str, Any]:
     return out
 
 
+def _plant_assignments(items: list[str]) -> dict[str, Any]:
+    """--set values of plant parameters: ``name=value`` (a ``BoomPlant.`` prefix is allowed)."""
+    out = {}
+    for item in items:
+        name, sep, value = item.partition("=")
+        if not sep or not name.strip():
+            raise SystemDescriptionError(f"--set {item!r}: expected parameter=value")
+        out[name.strip().split(".", 1)[-1]] = _value(value.strip())
+    return out
+
+
 def _beta_list(text: str) -> tuple[float, ...]:
     try:
         values = tuple(float(v) for v in text.split(","))
@@ -75,8 +86,7 @@ def simulate_command(args: argparse.Namespace) -> int:
 def identify_command(args: argparse.Namespace) -> int:
     from dataclasses import replace
 
-    from controller.identify import (IdentificationSettings, identify, order_tables, plot_identification,
-                                     summary_table, write_model)
+    from controller.identify import IdentificationSettings, identify, summary_table, write_identification
     from fmubuild.build import build_model
 
     out = Path(args.out)
@@ -88,18 +98,14 @@ def identify_command(args: argparse.Namespace) -> int:
     if args.band:
         overrides["band_hz"] = tuple(args.band)
     settings = replace(settings, **overrides)
-    parameters = {k.split(".", 1)[-1]: v for k, v in _assignments(
-        [a if "." in a.split("=")[0] else f"BoomPlant.{a}" for a in (args.set or [])]).items()}
+    parameters = _plant_assignments(args.set or [])
     print(f"identifying {fmu}: 4 excitations x 2 modes, {settings.n_periods} + {settings.n_extra_periods} periods "
           f"of {settings.period_s:g} s at {settings.fs_hz:g} Hz, band {settings.band_hz[0]:g}-{settings.band_hz[1]:g} Hz, "
           f"{settings.rms_m * 1e3:g} mm RMS")
     ident = identify(fmu, settings, parameters, progress=None)
-    model = write_model(ident, out / "identified_model.json")
-    figure = plot_identification(ident, out / "identification.png")
-    report = out / "identification.md"
-    report.write_text(f"# Identification\n\n{summary_table(ident)}\n\n{order_tables(ident)}\n", encoding="utf-8")
+    paths = write_identification(ident, out)
     print(summary_table(ident))
-    print(f"wrote {model}, {figure}, {report} ({ident.wall_s:.1f} s)")
+    print(f"wrote {', '.join(str(p) for p in paths)} ({ident.wall_s:.1f} s)")
     return 0
 
 

@@ -23,14 +23,12 @@ from typing import Any
 
 from controller.design import (DesignSettings, design_controller, design_summary, design_table, iteration_tables,
                                plot_design)
-from controller.identify import (CHANNELS, IdentificationSettings, identify, order_tables, plot_identification,
-                                 summary_table, write_model)
-from cosim.boom import boom_suspension
-from cosim.ssp import write_ssp
-from cosim.validation import comparison_table, compare, metrics_dict, plot_tips, run_all, standard_runs
-from fmubuild.build import build_model
+from controller.identify import CHANNELS, IdentificationSettings, identify, summary_table, write_identification
+from cosim.tracks import BUILTIN_TRACKS
+from cosim.validation import SETTLE_S, comparison_table, compare, plot_tips, run_all, standard_runs
+from fmubuild.build import build_fixed_models, build_model
+from fmubuild.cli import write_system_files
 from fmubuild.controller_design import write_design
-from fmubuild.variables import MODELS
 
 
 def _log(stage: str, message: str, start: float) -> None:
@@ -47,17 +45,12 @@ def run_main_job(out_dir: str | Path, identification: IdentificationSettings = I
     begin = time.perf_counter()
 
     start = time.perf_counter()
-    for model in MODELS:
-        if model != "BoomController":
-            build_model(model, fmus)
+    build_fixed_models(fmus)
     _log("build", f"Track, Tractor, BoomPlant (FMI 2 and 3) in {fmus}", start)
 
     start = time.perf_counter()
     ident = identify(fmus / "fmi2" / "BoomPlant.fmu", identification, progress=progress)
-    write_model(ident, out / "identified_model.json")
-    plot_identification(ident, out / "identification.png")
-    (out / "identification.md").write_text(f"# Identification\n\n{summary_table(ident)}\n\n{order_tables(ident)}\n",
-                                           encoding="utf-8")
+    write_identification(ident, out)
     _log("identify", "identified_model.json, identification.png, identification.md", start)
 
     start = time.perf_counter()
@@ -67,8 +60,7 @@ def run_main_job(out_dir: str | Path, identification: IdentificationSettings = I
     (out / "design.md").write_text(f"# Design\n\n{design_table(result)}\n\n{iteration_tables(result)}\n",
                                    encoding="utf-8")
     build_model("BoomController", fmus, controller_design=design_path)
-    for version in (2, 3):
-        write_ssp(boom_suspension(fmus, version), fmus / f"fmi{version}" / "BoomSuspension.ssp")
+    write_system_files(fmus, (2, 3))
     shutil.copy(fmus / "fmi2" / "BoomSuspension.ssp", out / "BoomSuspension.ssp")
     _log("design", f"design.json ({result.controller.order} states), BoomController FMUs, BoomSuspension.ssp", start)
 
@@ -77,11 +69,10 @@ def run_main_job(out_dir: str | Path, identification: IdentificationSettings = I
     runs = run_all(fmus, specs, progress=progress)
     comparisons = compare([m for m, _ in runs])
     by_spec = {(s.track, s.variant, s.enabled): r for s, (_, r) in zip(specs, runs)}
-    figures = []
-    for track, name in ((2, "rough"), (1, "smooth")):
-        figures.append(plot_tips(by_spec[(track, "nominal", False)], by_spec[(track, "nominal", True)],
-                                 out / f"validation_{name}.png",
-                                 f"Boom tip displacement, {name} track, controller off and on"))
+    for track in (2, 1):
+        name = BUILTIN_TRACKS[track].name
+        plot_tips(by_spec[(track, "nominal", False)], by_spec[(track, "nominal", True)], out / f"validation_{name}.png",
+                  f"Boom tip displacement, {name} track, controller off and on")
     _log("validate", f"{len(runs)} runs of {duration_s:g} s on the nonlinear plant", start)
 
     summary = {
@@ -93,7 +84,7 @@ def run_main_job(out_dir: str | Path, identification: IdentificationSettings = I
         "decoupling_ratio_median_0.3_5_hz": ident.decoupling_ratio((0.3, 5.0)),
         "design": design_summary(result),
         "validation": [{"track": c.track, "variant": c.variant, "reduction": list(c.reduction),
-                        "reduction_both_tips": c.reduction_mean, "off": metrics_dict(c.off), "on": metrics_dict(c.on)}
+                        "reduction_both_tips": c.reduction_mean, "off": asdict(c.off), "on": asdict(c.on)}
                        for c in comparisons],
         "settings": {"identification": asdict(identification), "design": asdict(design), "duration_s": duration_s},
         "wall_s": time.perf_counter() - begin,
@@ -119,7 +110,7 @@ def run_main_job(out_dir: str | Path, identification: IdentificationSettings = I
         "",
         "## Validation on the nonlinear plant",
         "",
-        f"{duration_s:g} s per run; tip RMS and peak about the run's mean after {5:g} s; 'mean' is the static "
+        f"{duration_s:g} s per run; tip RMS and peak about the run's mean after {SETTLE_S:g} s; 'mean' is the static "
         "offset of the boom, which the accelerometer feedback does not act on.",
         "",
         comparison_table(comparisons),

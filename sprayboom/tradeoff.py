@@ -17,18 +17,17 @@ from __future__ import annotations
 import json
 import shutil
 import time
-from dataclasses import dataclass, replace
+from dataclasses import asdict, dataclass, replace
 from pathlib import Path
-from typing import Any, Sequence
+from typing import Sequence
 
 import numpy as np
 
 from controller.design import CHANNELS, Design, DesignSettings, design_controller
 from controller.identify import IdentificationSettings, identify
-from cosim.validation import PLANT_VARIANTS, RunSpec, compare, run_all
-from fmubuild.build import build_model
+from cosim.validation import RunMetrics, RunSpec, compare, run_all, standard_runs
+from fmubuild.build import build_fixed_models, build_model
 from fmubuild.controller_design import write_design
-from fmubuild.variables import MODELS
 
 DEFAULT_BETAS = (0.5, 0.7, 1.0, 1.4, 2.0, 2.8, 4.0)
 
@@ -49,14 +48,15 @@ class TradeoffRow:
     rod_max_m: float
 
 
-def _row(label: str, design: Design, fmu_dir: Path, duration_s: float, variants: bool) -> TradeoffRow:
-    path = write_design(fmu_dir.parent / "design.json", design.document)
-    build_model("BoomController", fmu_dir, controller_design=path)
-    specs = [RunSpec(2, enabled, duration_s=duration_s) for enabled in (False, True)]
-    if variants:
-        specs += [RunSpec(2, enabled, name, values, duration_s) for name, values in PLANT_VARIANTS.items()
-                  for enabled in (False, True)]
-    comparisons = compare([m for m, _ in run_all(fmu_dir, specs)])
+def _rough_runs(duration_s: float, variants: bool, enabled: bool) -> list[RunSpec]:
+    return [s for s in standard_runs(duration_s, variants) if s.track == 2 and s.enabled == enabled]
+
+
+def _row(label: str, design: Design, fmu_dir: Path, off: list[RunMetrics], duration_s: float,
+         variants: bool) -> TradeoffRow:
+    """Validate one design, built into ``fmu_dir``, against the controller-off runs ``off``."""
+    on = [m for m, _ in run_all(fmu_dir, _rough_runs(duration_s, variants, True))]
+    comparisons = compare(off + on)
     nominal = next(c for c in comparisons if c.variant == "nominal")
     others = [min(c.reduction) for c in comparisons if c.variant != "nominal"]
     iterations = [design.channel(name).iteration for name in CHANNELS]
@@ -88,10 +88,9 @@ def beta_tradeoff(out_dir: str | Path, betas: Sequence[float] = DEFAULT_BETAS,
     out.mkdir(parents=True, exist_ok=True)
     begin = time.perf_counter()
     base = out / "fmus"
-    for model in MODELS:
-        if model != "BoomController":
-            build_model(model, base, (2,))
+    build_fixed_models(base, (2,))
     ident = identify(base / "fmi2" / "BoomPlant.fmu", identification)
+    off: list[RunMetrics] = []
     cases = [("beta iteration", replace(design, beta=None))]
     cases += [(f"beta {b:g}", replace(design, beta=(float(b), float(b)))) for b in betas]
     rows = []
@@ -99,19 +98,20 @@ def beta_tradeoff(out_dir: str | Path, betas: Sequence[float] = DEFAULT_BETAS,
         folder = out / f"design_{i}" / "fmus"
         shutil.rmtree(folder.parent, ignore_errors=True)
         shutil.copytree(base, folder)
-        rows.append(_row(label, design_controller(ident, settings), folder, duration_s, variants))
+        result = design_controller(ident, settings)
+        build_model("BoomController", folder, (2,), controller_design=write_design(folder.parent / "design.json",
+                                                                                    result.document))
+        if not off:  # switched off, a controller outputs zero whatever its matrices: run these once
+            off = [m for m, _ in run_all(folder, _rough_runs(duration_s, variants, False))]
+        rows.append(_row(label, result, folder, off, duration_s, variants))
         r = rows[-1]
         print(f"[tradeoff] {label}: beta {r.beta[0]:.3g}/{r.beta[1]:.3g}, check {r.verdict[0]}/{r.verdict[1]}, "
               f"reduction {r.reduction_both_tips:.2f}, stable everywhere: {r.stable_everywhere} "
               f"({time.perf_counter() - begin:.0f} s)", flush=True)
-    (out / "tradeoff.json").write_text(json.dumps([_as_dict(r) for r in rows], indent=1) + "\n", encoding="utf-8")
+    (out / "tradeoff.json").write_text(json.dumps([asdict(r) for r in rows], indent=1) + "\n", encoding="utf-8")
     (out / "tradeoff.md").write_text(tradeoff_table(rows, duration_s, variants) + "\n", encoding="utf-8")
     plot_tradeoff(rows, out / "tradeoff.png")
     return rows
-
-
-def _as_dict(row: TradeoffRow) -> dict[str, Any]:
-    return {k: (list(v) if isinstance(v, tuple) else v) for k, v in row.__dict__.items()}
 
 
 def tradeoff_table(rows: Sequence[TradeoffRow], duration_s: float, variants: bool) -> str:

@@ -20,20 +20,12 @@ from controller.robustness import (
     plot_robustness,
     robustness_check,
 )
+from tests.test_hinf import translation_plant
 
 TWO_PI = 2 * math.pi
 s = ct.tf("s")
 N_LINES = 400
 F_LINES = np.arange(1, N_LINES + 1) * 0.05  # 0.05 ... 20 Hz
-
-
-def translation_plant() -> ct.TransferFunction:
-    """Same 5th-order biproper plant as in test_hinf (double zero at s = 0)."""
-    wb, zb, wz, zz = TWO_PI * 1.5, 0.05, TWO_PI * 1.2, 0.08
-    wv, zv, p3 = TWO_PI * 8.0, 0.7, TWO_PI * 3.0
-    return ct.tf(s**2 * (s**2 + 2 * zz * wz * s + wz**2) * (s / (TWO_PI * 20) + 1) * wv**2 * p3
-                 / wz**2 / ((s**2 + 2 * zb * wb * s + wb**2) * (s**2 + 2 * zv * wv * s + wv**2)
-                            * (s + p3)))
 
 
 def rotation_plant() -> ct.TransferFunction:

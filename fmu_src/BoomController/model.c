@@ -16,7 +16,7 @@ static void output_equation(const ModelVariables *p, const double x[NX], const d
         double s = 0.0;
         for (int j = 0; j < NX; j++) s += p->C[i * NX + j] * x[j];
         for (int j = 0; j < NY; j++) s += p->D[i * NY + j] * y[j];
-        u[i] = s > p->u_max ? p->u_max : (s < -p->u_max ? -p->u_max : s);
+        u[i] = fmu_clamp(s, -p->u_max, p->u_max);
     }
 }
 

@@ -8,8 +8,6 @@
 enum { X, PSI, TH_L, TH_R, VX, RPSI, W_L, W_R, PA_L, PB_L, PA_R, PB_R, VALVES };
 enum { LEFT, RIGHT };
 
-static double clamp(double x, double lo, double hi) { return x < lo ? lo : (x > hi ? hi : x); }
-
 /* Mount motion at time t. The inputs are values at the time they were set; within a step they are
  * extrapolated with their rates and with accelerations estimated from the rates of the previous
  * step, so that the mount velocity does not jump at communication points (the seal friction
@@ -51,7 +49,7 @@ static void rod_motion(const ModelVariables *p, const double x[], const Mount *m
 }
 
 static double lvdt(const ModelVariables *p, double r) {
-    return p->limits_enabled ? clamp(r, -p->lvdt_range, p->lvdt_range) : r;
+    return p->limits_enabled ? fmu_clamp(r, -p->lvdt_range, p->lvdt_range) : r;
 }
 
 /* Largest flow through an open valve port for the pressure drop dp (orifice law, capped at rated flow). */
@@ -92,7 +90,7 @@ static void derivatives(const Instance *inst, double t, const double x[], double
     for (int side = LEFT; side <= RIGHT; side++) {
         rod_motion(p, x, &m, side, &rod[side], &rod_rate[side]);
         double command = p->Kp * (setpoint[side] - lvdt(p, rod[side]));
-        if (p->limits_enabled) command = clamp(command, -p->p_valve_max, p->p_valve_max);
+        if (p->limits_enabled) command = fmu_clamp(command, -p->p_valve_max, p->p_valve_max);
         /* One signed command: positive pressurises the bore side, negative the rod side. */
         const double target_command[2] = {fmax(command, 0.0), fmax(-command, 0.0)};
         for (int chamber = 0; chamber < 2; chamber++) {
@@ -103,7 +101,7 @@ static void derivatives(const Instance *inst, double t, const double x[], double
             dref[1] = w_valve * w_valve * (target_command[chamber] - ref[0]) - 2.0 * p->zeta_valve * w_valve * ref[1];
             const double pressure = x[PA_L + k];
             double target = ref[0];
-            if (p->limits_enabled) target = clamp(target, 0.0, p->p_valve_max);
+            if (p->limits_enabled) target = fmu_clamp(target, 0.0, p->p_valve_max);
             double q = s->valve_conductance * (target - pressure);
             if (p->limits_enabled) {
                 q = q > 0.0 ? fmin(q, port_capacity(p, p->p_supply - pressure))
@@ -120,7 +118,7 @@ static void derivatives(const Instance *inst, double t, const double x[], double
         const int a = 2 * side, b = 2 * side + 1;
         const double qa = flow[a] > 0.0 ? flow[a] * pump_scale : flow[a];
         const double qb = flow[b] > 0.0 ? flow[b] * pump_scale : flow[b];
-        const double extension = clamp(rod[side] + 0.5 * p->stroke, 0.0, p->stroke);
+        const double extension = fmu_clamp(rod[side] + 0.5 * p->stroke, 0.0, p->stroke);
         const double volume_a = p->V_hose + s->area_bore * extension;
         const double volume_b = p->V_hose + s->area_annulus * (p->stroke - extension);
         dxdt[PA_L + a] = p->beta_oil / volume_a * (qa - s->area_bore * rod_rate[side]);
@@ -149,7 +147,7 @@ static void derivatives(const Instance *inst, double t, const double x[], double
 static void project(const Instance *inst, double x[]) {
     const ModelVariables *p = &inst->d.v;
     if (!p->limits_enabled) return;
-    for (int k = 0; k < 4; k++) x[PA_L + k] = clamp(x[PA_L + k], 0.0, p->p_supply);
+    for (int k = 0; k < 4; k++) x[PA_L + k] = fmu_clamp(x[PA_L + k], 0.0, p->p_supply);
 }
 
 static double max_step(const Instance *inst) { return inst->d.v.solver_step; }
@@ -276,8 +274,8 @@ static void outputs(Instance *inst) {
         a_right += p->noise_rms * gaussian((uint64_t)p->noise_seed, 1, k);
     }
     if (p->limits_enabled) {
-        a_left = clamp(a_left, -p->a_range, p->a_range);
-        a_right = clamp(a_right, -p->a_range, p->a_range);
+        a_left = fmu_clamp(a_left, -p->a_range, p->a_range);
+        a_right = fmu_clamp(a_right, -p->a_range, p->a_range);
     }
     p->a_left = a_left;
     p->a_right = a_right;

@@ -155,10 +155,15 @@ static Profile *read_profile(const Instance *inst, const char *path) {
 
 static const char *const BUILTIN_FILES[] = {NULL, "track_smooth.csv", "track_rough.csv"};
 
-static FmuStatus load(Instance *inst) {
-    const ModelVariables *v = &inst->d.v;
+static void release(Instance *inst) {
     free_profile(inst->cache);
     inst->cache = NULL;
+}
+
+/* Initialisation: (re)load the profile the parameters name. */
+static FmuStatus load(Instance *inst) {
+    const ModelVariables *v = &inst->d.v;
+    release(inst);
     if (v->track == 0) {
         if (v->profile[0] == '\0') {
             fmu_error(inst, "track = 0 needs a CSV file in profile");
@@ -174,12 +179,6 @@ static FmuStatus load(Instance *inst) {
     return inst->cache ? FMU_OK : FMU_ERROR;
 }
 
-static FmuStatus initialize(Instance *inst) { return load(inst); }
-
-static void release(Instance *inst) {
-    free_profile(inst->cache);
-    inst->cache = NULL;
-}
 
 /* Elevations at distance d (linear interpolation; wrapped with repeat, clamped otherwise). */
 static void elevation(const Instance *inst, double d, double *z_left, double *z_right) {
@@ -219,7 +218,7 @@ static void outputs(Instance *inst) {
 }
 
 const ModelHooks model_hooks = {
-    .initialize = initialize,
+    .initialize = load,
     .outputs = outputs,
     .release = release,
     .restore_cache = load,

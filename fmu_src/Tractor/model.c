@@ -6,29 +6,20 @@
 enum { Z, PITCH, ROLL, X, YAW, RATES = 5, ENVELOPE = 10 };
 enum { FL, FR, RL, RR };
 
-typedef struct {
-    double x[4], y[4];   /* wheel positions relative to the centre of gravity */
-    double k[4], c[4];   /* vertical tyre stiffness and damping */
-    double load[4];      /* static wheel load [N] */
-    double k_yaw, c_yaw; /* yaw stiffness and damping from the lateral and longitudinal tyres */
-} Geometry;
-
-static Geometry geometry(const ModelVariables *p) {
-    Geometry g;
+static void geometry(const ModelVariables *p, ModelState *g) {
     const double b = p->wheelbase - p->a_front, half = 0.5 * p->track_width;
     const double front_load = p->mass * p->gravity * b / p->wheelbase / 2.0;
     const double rear_load = p->mass * p->gravity * p->a_front / p->wheelbase / 2.0;
     const double xs[4] = {p->a_front, p->a_front, -b, -b}, ys[4] = {half, -half, half, -half};
     for (int i = 0; i < 4; i++) {
-        g.x[i] = xs[i];
-        g.y[i] = ys[i];
-        g.k[i] = i < RL ? p->k_front : p->k_rear;
-        g.c[i] = i < RL ? p->c_front : p->c_rear;
-        g.load[i] = i < RL ? front_load : rear_load;
+        g->x[i] = xs[i];
+        g->y[i] = ys[i];
+        g->k[i] = i < RL ? p->k_front : p->k_rear;
+        g->c[i] = i < RL ? p->c_front : p->c_rear;
+        g->load[i] = i < RL ? front_load : rear_load;
     }
-    g.k_yaw = 2.0 * p->k_lat * (p->a_front * p->a_front + b * b) + 4.0 * p->k_long * half * half;
-    g.c_yaw = 2.0 * p->c_lat * (p->a_front * p->a_front + b * b) + 4.0 * p->c_long * half * half;
-    return g;
+    g->k_yaw = 2.0 * p->k_lat * (p->a_front * p->a_front + b * b) + 4.0 * p->k_long * half * half;
+    g->c_yaw = 2.0 * p->c_lat * (p->a_front * p->a_front + b * b) + 4.0 * p->c_long * half * half;
 }
 
 static void road(const ModelVariables *p, double z[4]) {
@@ -41,7 +32,7 @@ static void road(const ModelVariables *p, double z[4]) {
 static void derivatives(const Instance *inst, double t, const double x[], double dxdt[]) {
     (void)t;
     const ModelVariables *p = &inst->d.v;
-    const Geometry g = geometry(p);
+    const ModelState *g = &inst->d.s;
     double ground[4];
     road(p, ground);
     double q[5] = {0.0, 0.0, 0.0, 0.0, 0.0}; /* generalized forces on z, pitch, roll, x, yaw */
@@ -50,24 +41,24 @@ static void derivatives(const Instance *inst, double t, const double x[], double
         const double envelope_rate = p->speed * slope;
         dxdt[ENVELOPE + i] = envelope_rate;
         /* body point above wheel i: z - x_i theta + y_i phi */
-        const double height = x[Z] - g.x[i] * x[PITCH] + g.y[i] * x[ROLL];
-        const double rate = x[RATES + Z] - g.x[i] * x[RATES + PITCH] + g.y[i] * x[RATES + ROLL];
-        double vertical = g.k[i] * (x[ENVELOPE + i] - height) + g.c[i] * (envelope_rate - rate);
-        if (vertical < -g.load[i]) vertical = -g.load[i]; /* the tyre lifts off: no pull */
+        const double height = x[Z] - g->x[i] * x[PITCH] + g->y[i] * x[ROLL];
+        const double rate = x[RATES + Z] - g->x[i] * x[RATES + PITCH] + g->y[i] * x[RATES + ROLL];
+        double vertical = g->k[i] * (x[ENVELOPE + i] - height) + g->c[i] * (envelope_rate - rate);
+        if (vertical < -g->load[i]) vertical = -g->load[i]; /* the tyre lifts off: no pull */
         /* climbing a slope, the contact force tilts backwards */
-        const double longitudinal = -(g.load[i] + vertical) * slope;
+        const double longitudinal = -(g->load[i] + vertical) * slope;
         q[Z] += vertical;
-        q[PITCH] += -g.x[i] * vertical - p->h_cg * longitudinal;
-        q[ROLL] += g.y[i] * vertical;
+        q[PITCH] += -g->x[i] * vertical - p->h_cg * longitudinal;
+        q[ROLL] += g->y[i] * vertical;
         q[X] += longitudinal;
-        q[YAW] += -g.y[i] * longitudinal;
+        q[YAW] += -g->y[i] * longitudinal;
     }
     /* longitudinal tyre deflection at the contact points, h_cg below the centre of gravity */
     const double contact = x[X] - p->h_cg * x[PITCH], contact_rate = x[RATES + X] - p->h_cg * x[RATES + PITCH];
     const double tyre_force = -4.0 * (p->k_long * contact + p->c_long * contact_rate);
     q[X] += tyre_force;
     q[PITCH] += -p->h_cg * tyre_force;
-    q[YAW] -= g.k_yaw * x[YAW] + g.c_yaw * x[RATES + YAW];
+    q[YAW] -= g->k_yaw * x[YAW] + g->c_yaw * x[RATES + YAW];
     const double inertia[5] = {p->mass, p->I_pitch, p->I_roll, p->mass, p->I_yaw};
     for (int j = 0; j < 5; j++) {
         dxdt[j] = x[RATES + j];
@@ -84,16 +75,17 @@ static FmuStatus initialize(Instance *inst) {
         fmu_error(inst, "a_front = %g m must be shorter than the wheelbase = %g m", p->a_front, p->wheelbase);
         return FMU_ERROR;
     }
-    const Geometry g = geometry(p);
+    ModelState *g = &inst->d.s;
+    geometry(p, g);
     double ground[4];
     road(p, ground);
     /* K q = f for q = (z, theta, phi) with wheel heights z - x_i theta + y_i phi */
     double K[3][3] = {{0}}, f[3] = {0};
     for (int i = 0; i < 4; i++) {
-        const double row[3] = {1.0, -g.x[i], g.y[i]};
+        const double row[3] = {1.0, -g->x[i], g->y[i]};
         for (int r = 0; r < 3; r++) {
-            f[r] += g.k[i] * row[r] * ground[i];
-            for (int c = 0; c < 3; c++) K[r][c] += g.k[i] * row[r] * row[c];
+            f[r] += g->k[i] * row[r] * ground[i];
+            for (int c = 0; c < 3; c++) K[r][c] += g->k[i] * row[r] * row[c];
         }
     }
     for (int c = 0; c < 3; c++) { /* Gauss elimination; K is symmetric positive definite */

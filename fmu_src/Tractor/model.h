@@ -6,8 +6,12 @@
  * 10..13 the enveloped ground elevation under the fl, fr, rl, rr wheels. */
 #define MODEL_N_STATES 14
 
+/* Geometry derived from the (fixed) parameters once, at initialisation. */
 typedef struct {
-    int unused; /* everything derived is cheap enough to compute per call */
+    double x[4], y[4];   /* wheel positions relative to the centre of gravity */
+    double k[4], c[4];   /* vertical tyre stiffness and damping */
+    double load[4];      /* static wheel load [N] */
+    double k_yaw, c_yaw; /* yaw stiffness and damping from the lateral and longitudinal tyres */
 } ModelState;
 
 #endif

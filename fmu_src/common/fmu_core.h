@@ -152,5 +152,7 @@ FmuStatus fmu_deserialize(Instance *inst, const char *function, const char *buff
 char *fmu_resource_path(const Instance *inst, const char *file_name);
 /* Name of array element `element` of `info` as in FMI 2 structured naming, e.g. "A[2,3]". */
 void fmu_element_name(const VariableInfo *info, size_t element, char *buffer, size_t size);
+/* x limited to [lo, hi]. */
+static inline double fmu_clamp(double x, double lo, double hi) { return x < lo ? lo : (x > hi ? hi : x); }
 
 #endif
