@@ -27,6 +27,7 @@ ecospy needs Debian's libtbb12 (``apt-get install -y libtbb12``; ``make test`` a
 from __future__ import annotations
 
 import argparse
+import os
 import statistics
 import sys
 import tempfile
@@ -117,6 +118,7 @@ def main() -> None:
         args.skip.append("ecos")
     fmpy_seconds = min(args.seconds, 10.0)
     with tempfile.TemporaryDirectory() as tmp:
+        os.environ["TMPDIR"] = tmp  # ecos unpacks each SSP under TMPDIR and never removes it
         fmu_dir = args.fmu_dir or Path(tmp) / "fmus"
         if not args.fmu_dir:
             build_all(fmu_dir)

@@ -68,9 +68,12 @@ def serial(spec6, fmus):
 
 
 @pytest.fixture(scope="module")
-def client():
-    with cluster_client(None, 2) as c:
-        yield c
+def client(tmp_path_factory):
+    # The workers inherit TMPDIR: a worker killed below leaves its sample folder in pytest's tree, not in /tmp.
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setenv("TMPDIR", str(tmp_path_factory.mktemp("workers")))
+        with cluster_client(None, 2) as c:
+            yield c
 
 
 def test_serial_rows(serial, spec6):

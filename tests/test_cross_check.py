@@ -106,7 +106,8 @@ def test_ours_and_libcosim_agree(ours, ssp_files):
 
 
 @pytest.mark.parametrize("version", (2, 3))
-def test_ours_and_ecos_agree(ours, ssp_files, version):
+def test_ours_and_ecos_agree(ours, ssp_files, version, tmp_path, monkeypatch):
+    monkeypatch.setenv("TMPDIR", str(tmp_path))  # ecos unpacks the SSP there and never removes it
     theirs = ecos_tips(ssp_files[version])
     assert np.abs(theirs).max() > 0.01  # the boom moved: the comparison means something
     _agree(ours[version], theirs)
