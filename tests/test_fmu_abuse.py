@@ -683,6 +683,24 @@ def _crafted(target) -> dict[str, tuple[bytes, str]]:
     return out
 
 
+def test_a_state_passed_by_value_to_free_is_freed_with_a_message(target):
+    """The Reference-FMUs' fmusim passes the state itself to Free (it writes its state files so)."""
+    inst = new(target)
+    try:
+        drive(inst, 20)
+        status, state = inst.get_state()
+        assert status == OK
+        by_value = ctypes.cast(state, ctypes.POINTER(ctypes.c_void_p))
+        assert inst._call(inst._state_fn("free_state"), inst.handle, by_value) == OK, inst.text
+        assert "instead of a pointer to it" in inst.text
+        refused(inst, inst.set_state(state), "not a live FMU state")  # it is gone; compared, never read
+        _, kept = inst.get_state()  # the instance goes on as before
+        drive(inst, 20, 20 * H)
+        assert inst.free_state(kept) == OK
+    finally:
+        inst.free()
+
+
 def test_crafted_serialized_states_are_refused_and_the_instance_keeps_its_state(target):
     """Issue 10 items 1 and 2: every field of a deserialized state is checked before use; a
     refused state changes nothing, the instance goes on as before."""

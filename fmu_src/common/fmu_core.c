@@ -797,7 +797,20 @@ FmuStatus fmu_set_state(Instance *inst, const char *function, const void *state)
 }
 
 FmuStatus fmu_free_state(Instance *inst, const char *function, void **state) {
-    if (!state || !*state) return FMU_OK; /* nothing to free */
+    if (!state) return FMU_OK; /* nothing to free */
+    /* Hosts that pass the state itself where its address is due (the Reference-FMUs' fmusim does
+     * for its state files) get it freed: told apart by pointer identity alone, nothing is read
+     * through it, and no valid address of a host's variable can equal a state's own memory. */
+    for (size_t i = 0; i < inst->n_states; i++)
+        if ((void *)inst->states[i] == (void *)state) {
+            FmuState *s = inst->states[i];
+            fmu_log(inst, FMU_OK, FMU_LOG_STATUS_WARNING, "%s: given the FMU state itself instead of a pointer to "
+                    "it (a host error); freed that state, whose address the host still holds", function);
+            state_unregister(inst, s);
+            state_free(s);
+            return FMU_OK;
+        }
+    if (!*state) return FMU_OK;
     FmuState *s = state_of(inst, function, *state);
     if (!s) return FMU_ERROR;
     state_unregister(inst, s);
