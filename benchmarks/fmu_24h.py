@@ -21,10 +21,10 @@ import argparse
 import sys
 import tempfile
 import time
-from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
 from common.tables import markdown_table
+from cosim.parallel import run_parallel
 from fmubuild.build import build_all
 from fmubuild.harness import FmuBinary, compile_tool, harness_config, run_harness, sine_inputs
 
@@ -54,7 +54,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--step", type=float, default=1e-3, help="communication step [s] (default 1 ms)")
     parser.add_argument("--models", nargs="+", choices=MODELS, default=list(MODELS))
     parser.add_argument("--versions", nargs="+", type=int, choices=(2, 3), default=[2, 3])
-    parser.add_argument("--jobs", type=int, default=2, help="runs at the same time (default 2)")
+    parser.add_argument("--jobs", type=int, default=2, help="runs at the same time: dask worker processes (default 2)")
     parser.add_argument("--fmu-dir", type=Path, help="folder with fmi2/, fmi3/ (default: build them)")
     args = parser.parse_args(argv)
     with tempfile.TemporaryDirectory(prefix="fmu24h_") as tmp:
@@ -70,8 +70,8 @@ def main(argv: list[str] | None = None) -> int:
                 jobs += [(binary, model, clock) for clock in ("multiply", "accumulate")]
         print(f"{len(jobs)} runs of {args.hours:g} h at {args.step * 1e3:g} ms "
               f"({round(args.hours * 3600 / args.step):,} steps each), {args.jobs} at a time", file=sys.stderr)
-        with ThreadPoolExecutor(max_workers=args.jobs) as pool:
-            results = list(pool.map(lambda j: run_one(tool, *j, args.hours, args.step), jobs))
+        results = run_parallel(run_one, [(tool, *job, args.hours, args.step) for job in jobs], workers=args.jobs,
+                               progress=None, unit="run")
     rows, failed = [], False
     by_key = {(r["model"], r["version"], r["clock"]): r for r in results}
     for r in results:

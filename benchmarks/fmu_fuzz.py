@@ -20,16 +20,24 @@ import re
 import sys
 import tempfile
 import time
-from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
 from common.tables import markdown_table
+from cosim.parallel import run_parallel
 from fmubuild.build import build_all
 from fmubuild.compiler import EXTRA_CFLAGS_ENV
-from fmubuild.harness import SANITIZE_FLAGS, FmuBinary, compile_tool, run_fuzzer
+from fmubuild.harness import SANITIZE_FLAGS, FmuBinary, ToolRun, compile_tool, run_fuzzer
 
 MODELS = ("Track", "Tractor", "BoomPlant", "BoomController")
 SANITIZER_FINDING = re.compile(r"runtime error:|ERROR: AddressSanitizer|ERROR: LeakSanitizer")
+
+
+def fuzz_one(fuzzer: Path, binary: FmuBinary, target: tuple[str, int], seed: int, sequences: int,
+             env: dict[str, str]) -> tuple[tuple[str, int], ToolRun, float]:
+    """One FMU's fuzz run (a dask task): its target, the fuzzer's run and the wall time [s]."""
+    start = time.perf_counter()
+    run = run_fuzzer(fuzzer, binary, seed, sequences, env=env)
+    return target, run, time.perf_counter() - start
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -38,7 +46,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--seed", type=int, default=20261215)
     parser.add_argument("--models", nargs="+", choices=MODELS, default=list(MODELS))
     parser.add_argument("--versions", nargs="+", type=int, choices=(2, 3), default=[2, 3])
-    parser.add_argument("--jobs", type=int, default=2, help="FMUs fuzzed at the same time (default 2)")
+    parser.add_argument("--jobs", type=int, default=2, help="FMUs fuzzed at the same time: dask worker processes (default 2)")
     parser.add_argument("--sanitize", action="store_true", help="ASan (leak checking on) and UBSan builds")
     args = parser.parse_args(argv)
     flags = SANITIZE_FLAGS if args.sanitize else ()
@@ -53,15 +61,10 @@ def main(argv: list[str] | None = None) -> int:
         binaries = {t: FmuBinary.unpack(work / "fmus" / f"fmi{t[1]}" / f"{t[0]}.fmu", work / f"{t[0]}{t[1]}")
                     for t in targets}
 
-        def fuzz(target):
-            start = time.perf_counter()
-            run = run_fuzzer(fuzzer, binaries[target], args.seed, args.sequences, env=env)
-            return target, run, time.perf_counter() - start
-
         print(f"{args.sequences:,} sequences per FMU, seed {args.seed}{', sanitized' if args.sanitize else ''}",
               file=sys.stderr)
-        with ThreadPoolExecutor(max_workers=args.jobs) as pool:
-            results = list(pool.map(fuzz, targets))
+        results = run_parallel(fuzz_one, [(fuzzer, binaries[t], t, args.seed, args.sequences, env) for t in targets],
+                               workers=args.jobs, progress=None, unit="FMU")
     rows, bad = [], False
     for (model, version), run, wall in results:
         r = run.report
