@@ -35,6 +35,10 @@ speed                              3 - 10 km/h          the issue's box
 
 Tracks, cycled through the samples: the built-in rough and smooth ones and ISO 8608 classes B, C
 and D with per-sample seeds. The ranges are sampled as one Latin hypercube.
+
+Each Monte Carlo leaves its design (``<label>.json``) and its campaign spec (``<label>.toml``)
+in the work folder, so that ``sprayboom campaign <label>.toml --out DIR`` runs it again, row for
+row, or with other settings (longer runs, more samples).
 """
 
 from __future__ import annotations
@@ -51,7 +55,7 @@ from fmubuild.design_file import write_design_file
 from identification.identify import Identification
 from models.suspension import COMPONENTS
 from plant.parameters import default_parameters
-from studies.campaign import CampaignSpec, CampaignTable, read_campaign_fmus, run_campaign
+from studies.campaign import CampaignSpec, CampaignTable, read_campaign_fmus, run_campaign, write_campaign_spec
 
 MONTE_CARLO_TRACKS = ("rough", "smooth", "ISO-B", "ISO-C", "ISO-D")
 KMH = 1.0 / 3.6
@@ -193,6 +197,7 @@ def monte_carlo(design: SuspensionController, fixed_fmus: str | Path, work_dir: 
     design_path = write_design_file(work / f"{label}.json", design.design_file)
     folder = _controller_fmus(Path(fixed_fmus), design_path, work / label)
     spec = settings.spec(design_path, parameters)
+    write_campaign_spec(spec, work / f"{label}.toml")  # `sprayboom campaign` runs this Monte Carlo again
     table = run_campaign(spec, client, workers=settings.workers, progress=progress,
                          fmus=read_campaign_fmus(folder, design_path))
     if table.failed_count:

@@ -94,6 +94,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any, Mapping, Sequence
 
 import numpy as np
+import tomli_w
 from scipy.stats import qmc
 
 from common.errors import InputError, SprayboomError, StudyError, one_line
@@ -422,6 +423,35 @@ def read_campaign_spec(path: str | Path) -> CampaignSpec:
                         values=_flatten("values", doc.get("values", {}), path), source=str(path))
     check_spec(spec)
     return spec
+
+
+def write_campaign_spec(spec: CampaignSpec, path: str | Path) -> Path:
+    """Write ``spec`` as a TOML file that :func:`read_campaign_spec` reads back to the same spec.
+
+    The design and CSV track paths are written relative to the file's folder when they lie
+    below it, absolute otherwise. Returns ``path``.
+    """
+    check_spec(spec)
+    path = Path(path)
+    base = path.resolve().parent
+
+    def where(p: str | Path) -> str:
+        p = Path(p).resolve()
+        return p.relative_to(base).as_posix() if p.is_relative_to(base) else str(p)
+
+    campaign: dict[str, Any] = {"samples": spec.samples, "seed": spec.seed, "duration": float(spec.duration_s),
+                                "step": float(spec.step_s), "sampling": spec.sampling,
+                                "tracks": [where(t) if track_kind(t) == "csv" else str(t) for t in spec.tracks]}
+    if spec.design is not None:
+        campaign["design"] = where(spec.design)
+    doc: dict[str, Any] = {"campaign": campaign}
+    if spec.ranges:
+        doc["ranges"] = {k: [float(v) for v in r] for k, r in spec.ranges.items()}
+    if spec.values:
+        doc["values"] = {k: list(v) for k, v in spec.values.items()}
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(f"# campaign spec written by sprayboom ({spec.source})\n" + tomli_w.dumps(doc), encoding="utf-8")
+    return path
 
 
 # ----------------------------------------------------------------------------- samples

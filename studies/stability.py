@@ -79,15 +79,18 @@ class Stability:
     reason: str = ""
 
 
-def third_rms_ratio(signal: np.ndarray) -> float:
-    """RMS about the mean of the last third over that of the middle third of ``signal``."""
+def third_rms(signal: np.ndarray) -> tuple[float, float]:
+    """RMS about the mean of the middle and of the last third of ``signal`` (its units)."""
     x = np.asarray(signal, dtype=float)
     n = x.size // 3
     if n < 2:
         raise ValueError(f"a signal of {x.size} samples has no thirds to compare")
-    middle, last = x[n:2 * n], x[2 * n:3 * n]
-    rms_middle = float(np.std(middle))
-    rms_last = float(np.std(last))
+    return float(np.std(x[n:2 * n])), float(np.std(x[2 * n:3 * n]))
+
+
+def third_rms_ratio(signal: np.ndarray) -> float:
+    """RMS about the mean of the last third over that of the middle third of ``signal``."""
+    rms_middle, rms_last = third_rms(signal)
     if rms_middle == 0.0:
         return 1.0 if rms_last == 0.0 else np.inf
     return rms_last / rms_middle
@@ -137,16 +140,18 @@ def assess_stability(off: Mapping[str, np.ndarray] | np.ndarray, on: Mapping[str
     end_stop = rod_max > 0.5 * stroke_m - stop_zone_m
     if end_stop:
         reasons.append(f"rod at {rod_max * 1e3:.1f} mm reached the end stop ({(0.5 * stroke_m - stop_zone_m) * 1e3:.1f} mm)")
-    growth = 0.0
+    growth, worst, worst_rms = 0.0, "", (0.0, 0.0)
     for i, side in enumerate(SIDES):
         # growth the track itself shows is excused; a track that calms down excuses nothing
         reference = max(1.0, third_rms_ratio(np.asarray(off[f"BoomPlant.tip_{side}"], dtype=float)[after_off]))
         for name, x in ((f"tip_{side}", signals[i]), (f"rod_{side}", signals[2 + i]), (f"u_{side}", u[i])):
             g = third_rms_ratio(x[after]) / reference
             if g > growth:
-                growth, worst = g, name
+                growth, worst, worst_rms = g, name, third_rms(x[after])
     if growth > rule.growth_limit:
-        reasons.append(f"{worst} RMS grows {growth:.2f}x from the middle to the last third (limit {rule.growth_limit})")
+        # the RMS themselves tell a growing oscillation from a stuck rod that slipped once
+        reasons.append(f"{worst} RMS grows {growth:.2f}x from the middle to the last third (limit {rule.growth_limit}; "
+                       f"{worst_rms[0] * 1e3:.3g} to {worst_rms[1] * 1e3:.3g} mm)")
     dt = float(np.median(np.diff(t))) if t.size > 1 else 0.0
     at_clamp = [np.abs(x[after]) >= u_max_m * (1.0 - 1e-9) for x in u]
     share = max(float(np.mean(m)) for m in at_clamp) if after.any() else 0.0

@@ -28,7 +28,8 @@ from models.tracks import ROUGH, generate_track, write_profile_csv
 from reporting.campaign import campaign_figure, write_campaign
 from sprayboom.cli import main
 from studies.campaign import (CSV_NAME, CampaignFileError, CampaignSpec, CampaignSpecError, check_variables,
-                              read_campaign_fmus, read_campaign_spec, read_rows_csv, run_campaign, sample_plan)
+                              read_campaign_fmus, read_campaign_spec, read_rows_csv, run_campaign, sample_plan,
+                              write_campaign_spec)
 
 DASK = Path(sys.executable).with_name("dask")
 
@@ -306,6 +307,27 @@ def test_cli_spec_error_is_one_line(tmp_path, capsys):
 def test_example_spec_reads():
     spec = read_campaign_spec(Path(__file__).resolve().parents[1] / "examples" / "campaign.toml")
     assert spec.samples == 8 and spec.duration_s == 20.0 and spec.sampling == "lhs"
+
+
+@pytest.mark.parametrize("design_below", (True, False))
+def test_a_written_spec_reads_back_to_the_same_samples(spec6, tmp_path, design_below):
+    shipped = Path(__file__).resolve().parents[1] / "fmu_src" / "BoomController" / "default_design.json"
+    design = tmp_path / "designs" / "d.json" if design_below else shipped
+    if design_below:
+        design.parent.mkdir()
+        design.write_bytes(shipped.read_bytes())
+    spec = replace(spec6, design=str(design))
+    path = write_campaign_spec(spec, tmp_path / "spec.toml")
+    text = path.read_text(encoding="utf-8")
+    assert ('design = "designs/d.json"' in text) == design_below  # relative where it lies below the file
+    back = read_campaign_spec(path)
+    assert Path(back.design).resolve() == design.resolve() and back.source == str(path)
+    assert (back.samples, back.seed, back.duration_s, back.step_s, back.sampling) == \
+        (spec.samples, spec.seed, spec.duration_s, spec.step_s, spec.sampling)
+    assert [str(t) for t in back.tracks] == [str(t) for t in spec.tracks]
+    assert {k: list(v) for k, v in back.ranges.items()} == {k: list(v) for k, v in spec.ranges.items()}
+    assert {k: list(v) for k, v in back.values.items()} == {k: list(v) for k, v in spec.values.items()}
+    assert sample_plan(back) == sample_plan(spec)
 
 
 def test_latin_hypercube_and_cycling():

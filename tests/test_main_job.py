@@ -4,6 +4,7 @@ stable on the nonlinear plant."""
 from __future__ import annotations
 
 import json
+from pathlib import Path
 
 import pytest
 from fmpy.validation import validate_fmu
@@ -12,6 +13,7 @@ from cosim.ssp import read_ssp
 from common.progress import Progress
 from sprayboom.main_job import run_main_job
 from studies.acceptance import MonteCarloSettings
+from studies.campaign import read_campaign_spec
 
 pytestmark = pytest.mark.slow
 
@@ -43,6 +45,12 @@ def test_main_job_writes_everything(job):
         for name in ("design.json", "design.md", "acceptance.md", "monte_carlo/campaign.csv"):
             assert (out / "variants" / key / name).is_file(), (key, name)
     assert (out / "variants" / "with_compensation" / "identification.md").is_file()
+    # each gate-(c) Monte Carlo leaves a campaign spec that `sprayboom campaign` reads (its design beside it)
+    for spec_file in (out / "variants" / "without_compensation" / "gate_c").glob("gate_c_step_*.toml"):
+        spec = read_campaign_spec(spec_file)
+        assert spec.samples == QUICK_MONTE_CARLO.samples and spec.duration_s == QUICK_MONTE_CARLO.duration_s
+        assert Path(spec.design) == spec_file.with_suffix(".json").resolve()
+    assert (out / "variants" / "without_compensation" / "gate_c" / "gate_c_step_0.toml").is_file()
     text = (out / "summary.md").read_text()
     assert "Tip RMS reduction on the rough track" in text and "isolation bound" in text
     assert "binding gate" in text and "Monte Carlo" in text

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from studies.stability import StabilityError, assess_stability, shortest_judged_run_s, third_rms_ratio
+from studies.stability import SETTLE_S, StabilityError, assess_stability, shortest_judged_run_s, third_rms, third_rms_ratio
 
 T = np.arange(0.0, 60.0, 1e-3)
 STROKE, STOP_ZONE, U_MAX = 0.297, 0.01, 0.12
@@ -42,6 +42,9 @@ def test_an_exponentially_growing_oscillation_is_not():
     grow = np.exp((T - 5.0) / 20.0)  # x2.7 every 20 s
     verdict = judge(run(tip=sine(0.03)), run(tip=sine(0.01) * grow, rod=sine(0.004), u=sine(0.01)))
     assert not verdict.stable and "tip_left RMS grows" in verdict.reason and verdict.growth > 1.5
+    middle, last = third_rms((sine(0.01) * grow)[T >= SETTLE_S])  # the reason gives the RMS themselves
+    assert f"(limit 1.5; {middle * 1e3:.3g} to {last * 1e3:.3g} mm)" in verdict.reason
+    assert 1.5 * middle < last < 3.0 * middle
 
 
 def test_growth_that_the_track_shows_is_excused_and_a_calming_track_excuses_nothing():
