@@ -50,6 +50,12 @@ def monte_carlo_table(acceptance: Acceptance) -> str:
                            "wall [s]"), rows)
 
 
+def _monte_carlo_settings(acceptance: Acceptance) -> str:
+    spec = acceptance.monte_carlo.table.spec
+    return (f"{spec.samples} samples (seed {spec.seed}) of {spec.duration_s:g} s runs with the controller off and on; "
+            f"each run's campaign spec is `gate_c/gate_c_step_<run - 1>.toml` (`sprayboom campaign` runs it again).")
+
+
 def unstable_lines(acceptance: Acceptance) -> list[str]:
     """One line per unstable sample of each Monte Carlo."""
     return [f"- run {i + 1}, sample {r['sample']} ({r['track']}): {r['stability_reason']}"
@@ -69,7 +75,8 @@ def write_acceptance(acceptance: Acceptance, folder: str | Path) -> list[Path]:
     unstable = unstable_lines(acceptance)
     text = "\n".join([
         "# Design acceptance", "", gates_table(acceptance), "",
-        "## Gate (c): the nonlinear Monte Carlo", "", monte_carlo_table(acceptance), "",
+        "## Gate (c): the nonlinear Monte Carlo", "", _monte_carlo_settings(acceptance), "",
+        monte_carlo_table(acceptance), "",
         *(["Unstable samples:", "", *unstable, ""] if unstable else ["Every sample of the last run is stable.", ""]),
     ])
     paths = [write_text(folder / "acceptance.md", text)]

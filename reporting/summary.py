@@ -84,8 +84,8 @@ def headline(variants: Mapping[str, DesignVariant], shipped: str, bound: Isolati
             f"{rough.off.speed_m_s * 3.6:.0f} km/h: {rough.reduction[0]:.2f} (left), {rough.reduction[1]:.2f} "
             f"(right), {rough.reduction_mean:.2f} both tips (the paper: almost {PAPER_REDUCTION:g}; {met} here), "
             f"{100 * bound.fraction(rough.reduction_mean):.0f} % of the isolation bound {bound.both_tips:.2f} "
-            f"(S = 0 over {bound.band_hz[0]:g}-{bound.band_hz[1]:g} Hz). Monte Carlo of gate (c): "
-            f"{table.stable_count} of {len(table.rows)} samples stable, reduction p10 {q['p10']:.2f}, "
+            f"(S = 0 over {bound.band_hz[0]:g}-{bound.band_hz[1]:g} Hz). Monte Carlo of gate (c) "
+            f"({table.spec.duration_s:g} s runs): {table.stable_count} of {len(table.rows)} samples stable, reduction p10 {q['p10']:.2f}, "
             f"p50 {q['p50']:.2f}, p90 {q['p90']:.2f} (target p10 >= {MONTE_CARLO_P10_TARGET:g})."
             + "".join(f" Spray deposit on the {track} track: longitudinal CV {100 * c.off.cv_longitudinal:.1f} % off, "
                       f"{100 * c.on.cv_longitudinal:.1f} % on ({c.cv_reduction:.2f}x)." for track, c in v.dose[:1]))

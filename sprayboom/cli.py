@@ -305,8 +305,10 @@ def campaign_command(args: argparse.Namespace) -> int:
 def run_command(args: argparse.Namespace) -> int:
     from common.progress import Progress
     from sprayboom.main_job import run_main_job
+    from studies.acceptance import MonteCarloSettings
 
     run_main_job(args.out, duration_s=args.duration, variants=not args.no_variants,
+                 monte_carlo=MonteCarloSettings(duration_s=args.monte_carlo_duration),
                  progress=Progress(quiet=args.quiet), workers=args.workers)
     print(f"results in {args.out}: summary.md, summary.json, design.json, figures, fmus/, variants/")
     return 0
@@ -339,6 +341,10 @@ def parser() -> argparse.ArgumentParser:
     run.add_argument("--duration", type=positive("--duration", "s", SHORTEST_RUN_S, inclusive=True), default=60.0,
                      help=f"length of each validation run [s], at least {SHORTEST_RUN_S:g} (default 60)")
     run.add_argument("--no-variants", action="store_true", help="skip the plant variants")
+    run.add_argument("--monte-carlo-duration", type=positive("--monte-carlo-duration", "s", SHORTEST_RUN_S,
+                                                             inclusive=True), default=60.0,
+                     help="length of each run of gate (c)'s Monte Carlo [s] (default 60, the acceptance rule "
+                          "fixed with the gates; longer runs are another criterion, a maintainers' choice)")
     run.add_argument("--workers", type=int, help="local dask worker processes (default: the CPU count)")
     sim = commands.add_parser("simulate", parents=[quiet], help="co-simulate an SSP system file")
     sim.add_argument("system", type=Path, help="SSP archive (.ssp), folder or .ssd file")

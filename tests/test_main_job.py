@@ -3,7 +3,9 @@ stable on the nonlinear plant."""
 
 from __future__ import annotations
 
+import io
 import json
+import re
 from pathlib import Path
 
 import pytest
@@ -24,9 +26,20 @@ QUICK_MONTE_CARLO = MonteCarloSettings(samples=4, duration_s=20.0, max_steps=1)
 @pytest.fixture(scope="module")
 def job(tmp_path_factory, quick_settings):
     out = tmp_path_factory.mktemp("run")
+    stages = io.StringIO()  # piped: one line per stage
     summary = run_main_job(out, identification=quick_settings, duration_s=20.0, variants=False,
-                           monte_carlo=QUICK_MONTE_CARLO, progress=Progress(quiet=True), workers=2)
+                           monte_carlo=QUICK_MONTE_CARLO, progress=Progress(stream=stages), workers=2)
+    (out / "stages.txt").write_text(stages.getvalue())
     return out, summary
+
+
+def test_each_stage_says_what_it_did_in_one_line(job):
+    out, _ = job
+    lines = (out / "stages.txt").read_text().splitlines()
+    assert [line.split("]")[0] + "]" for line in lines] == ["[build]", "[identify]", "[design]", "[design]",
+                                                            "[validate]", "[report]"], lines
+    assert all(re.search(r" \(\d+\.\d s\)$", line) for line in lines), lines
+    assert "without friction compensation: beta" in lines[2] and "Monte Carlo" in lines[2]
 
 
 def test_main_job_writes_everything(job):
@@ -108,7 +121,15 @@ def test_tradeoff_reports_the_check_and_the_plant_for_each_beta(tmp_path, quick_
     from reporting.tradeoff import tradeoff_figure, write_tradeoff
     from studies.tradeoff import beta_tradeoff
 
-    rows = beta_tradeoff(tmp_path, betas=(20.0,), identification=quick_settings, duration_s=20.0, variants=False)
+    notes = []  # what the tradeoff stage shows on a terminal, from its first second on
+    rows = beta_tradeoff(tmp_path, betas=(20.0,), identification=quick_settings, duration_s=20.0, variants=False,
+                         note=notes.append)
+    order = ["identifying the plant", "beta iteration: designing", "beta iteration: validating on the nonlinear plant",
+             "beta 20: designing", "beta 20: validating on the nonlinear plant"]
+    at = [notes.index(text) for text in order]
+    assert at[0] == 0 and at == sorted(at), notes
+    iterations = notes[at[1] + 1:at[2]]  # each design of the beta iteration is shown as it is made
+    assert iterations and all(re.match(r"(translation|rotation): design \d+, beta ", n) for n in iterations), iterations
     assert [r.label for r in rows] == ["beta iteration", "beta 20"]
     iterated, fixed = rows
     assert fixed.beta == (20.0, 20.0) and max(iterated.beta) < 20.0
