@@ -370,17 +370,23 @@ def median_trend(ratio: Mapping[str, np.ndarray], window: int) -> np.ndarray:
     return running_median(per_line, window)
 
 
-def check_paper(ratio: Mapping[str, np.ndarray], rule: PaperRule = PaperRule()) -> RuleOutcome:
+def _widened(mask: np.ndarray, width: int) -> np.ndarray:
+    """``mask`` with every True spread to ``width`` lines either side."""
+    return np.convolve(mask.astype(int), np.ones(2 * width + 1, dtype=int), mode="same") > 0
+
+
+def check_paper(ratio: Mapping[str, np.ndarray], rule: PaperRule = PaperRule(),
+                reported: RuleOutcome | None = None) -> RuleOutcome:
     """The paper's rule on ratios ``|Delta_i| |T|`` (NaN = masked line); ``stats`` are those of
-    the conservative rule (reported, not gating); ``counted`` marks the crossings under a trend
-    above 1 or at a coincident line."""
-    reported = check_ratios(ratio, SpikeRule())
+    the conservative rule (reported, not gating; ``reported``: its outcome with the default
+    SpikeRule, if already computed); ``counted`` marks the crossings under a trend above 1 or at
+    a coincident line."""
+    if reported is None:
+        reported = check_ratios(ratio, SpikeRule())
     trend = median_trend(ratio, rule.trend_window)
     crossing = reported.crossing
     w = rule.coincident_width
-    near = {name: np.convolve(c.astype(int), np.ones(2 * w + 1, dtype=int), mode="same") > 0
-            for name, c in crossing.items()}
-    counts = np.sum(np.vstack(list(near.values())), axis=0)
+    counts = np.sum(np.vstack([_widened(c, w) for c in crossing.values()]), axis=0)
     coincident = np.nonzero(counts >= rule.min_coincident)[0]
     finite = trend[np.isfinite(trend)]
     max_trend = float(finite.max()) if finite.size else 0.0
@@ -393,7 +399,7 @@ def check_paper(ratio: Mapping[str, np.ndarray], rule: PaperRule = PaperRule()) 
     under_trend = np.nan_to_num(trend, nan=0.0) >= 1.0
     coincident_mask = np.zeros(trend.shape, dtype=bool)
     coincident_mask[coincident] = True
-    spread = np.convolve(coincident_mask.astype(int), np.ones(2 * w + 1, dtype=int), mode="same") > 0
+    spread = _widened(coincident_mask, w)
     counted = {name: c & (under_trend | spread) for name, c in crossing.items()}
     return RuleOutcome(reported.stats, coincident, reported.max_ratio, verdict, crossing, counted, trend)
 
@@ -424,8 +430,9 @@ def robustness_check(synthesis: ChannelSynthesis, f_hz: np.ndarray,
     bound = np.where(Tm > 0, 1.0 / np.where(Tm > 0, Tm, 1.0), np.inf)
     delta = {k: multiplicative_error(v, Pjw) for k, v in named.items()}
     ratio = {k: np.abs(d) * Tm for k, d in delta.items()}
-    paper = check_paper(ratio, rule if isinstance(rule, PaperRule) else PaperRule())
     conservative = check_ratios(ratio, rule if isinstance(rule, SpikeRule) else SpikeRule())
+    paper = check_paper(ratio, rule if isinstance(rule, PaperRule) else PaperRule(),
+                        reported=conservative if isinstance(rule, PaperRule) else None)
     outcome = paper if isinstance(rule, PaperRule) else conservative
     return RobustnessCheck(f_hz=f, delta=delta, bound=bound, ratio=ratio, crossing=outcome.crossing,
                            counted=outcome.counted, stats=outcome.stats, coincident_lines=outcome.coincident,
@@ -564,10 +571,14 @@ def fixed_beta(P: Any, W: Any, f_hz: np.ndarray, frfs: Mapping[str, Any] | Seque
                          limited_by="fixed", gate=outcome)
 
 
+#: The largest beta any search goes to (a T weight that small no longer shapes anything).
+BETA_MAX = 1e4
+
+
 def beta_iteration(P: Any, W: Any, f_hz: np.ndarray, frfs: Mapping[str, Any] | Sequence[Any],
                    beta_start: float = 1.0, *, rule: PaperRule | SpikeRule = PaperRule(), gate: Gate | None = None,
                    beta_rtol: float = 0.02, expand: float = 2.0, beta_min: float = 1e-4,
-                   beta_max: float = 1e4, max_designs: int = 60,
+                   beta_max: float = BETA_MAX, max_designs: int = 60,
                    design_kwargs: Mapping[str, Any] | None = None,
                    on_row: Callable[[IterationRow], None] | None = None) -> BetaIteration:
     """Smallest beta whose design passes the robustness check (paper section 4).

@@ -37,8 +37,9 @@ def run_parallel(function: Callable[..., R], jobs: Sequence[tuple[Any, ...]], wo
     The first job that raises stops the others and its exception is raised here.
     """
     results: list[Any] = [None] * len(jobs)
-    own = cluster_client(None, min(workers or os.cpu_count() or 1, max(len(jobs), 1)))
-    with nullcontext(client) if client is not None else own as where:
+    where_to_run = (nullcontext(client) if client is not None
+                    else cluster_client(None, min(workers or os.cpu_count() or 1, max(len(jobs), 1))))
+    with where_to_run as where:
         for index, result in map_completed(function, jobs, where, progress=progress, unit=unit):
             results[index] = result
     return results

@@ -166,7 +166,8 @@ def _channel(name: str, frfs: list[FRF], paper_order: int, settings: Identificat
     average = average_frf(frfs, name=f"FRF_EVa {name}", min_power=settings.min_line_power)
     f, sigma = average.frequencies_hz, average.frf.values
     weights = fit_weights(average) if settings.weighting == "uncertainty" else np.ones(f.size)
-    rows = order_table(f, sigma, orders=range(2, 9), excited_band_hz=settings.band_hz, weights=weights,
+    orders = range(2, 9) if settings.order_selection == "mdl" else sorted({*range(2, 9), paper_order})
+    rows = order_table(f, sigma, orders=orders, excited_band_hz=settings.band_hz, weights=weights,
                        band_hz=settings.fit_band_hz, min_damping=settings.min_pole_damping)
     if settings.order_selection == "mdl":
         row = choose_order(rows, settings.min_pole_damping)

@@ -216,7 +216,7 @@ def validate_export(out_dir: str | Path) -> tuple[int, list[str]]:
     from fmpy.cross_check.validate_vendor_repo import validate_repo, validate_test_fmu
 
     count, _, problems = validate_repo(str(out_dir))
-    for folder in sorted((Path(out_dir) / "fmus" / "3.0").glob(f"*/*/*/*/*")):
+    for folder in sorted((Path(out_dir) / "fmus" / "3.0").glob("*/*/*/*/*")):
         if folder.is_dir():
             problems += validate_test_fmu(str(folder))
     return count, problems

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 from pathlib import Path
 from typing import Any
 
@@ -50,10 +51,12 @@ def monte_carlo_table(acceptance: Acceptance) -> str:
                            "wall [s]"), rows)
 
 
-def _monte_carlo_settings(acceptance: Acceptance) -> str:
+def _monte_carlo_settings(acceptance: Acceptance, folder: Path) -> str:
     spec = acceptance.monte_carlo.table.spec
+    files = [f"`{os.path.relpath(step.spec_file, folder)}`" for step in acceptance.steps]
+    where = files[0] if len(files) == 1 else f"{files[0]} to {files[-1]}"
     return (f"{spec.samples} samples (seed {spec.seed}) of {spec.duration_s:g} s runs with the controller off and on; "
-            f"each run's campaign spec is `gate_c/gate_c_step_<run - 1>.toml` (`sprayboom campaign` runs it again).")
+            f"the runs' campaign specs: {where} (`sprayboom campaign` runs one again).")
 
 
 def unstable_lines(acceptance: Acceptance) -> list[str]:
@@ -75,7 +78,7 @@ def write_acceptance(acceptance: Acceptance, folder: str | Path) -> list[Path]:
     unstable = unstable_lines(acceptance)
     text = "\n".join([
         "# Design acceptance", "", gates_table(acceptance), "",
-        "## Gate (c): the nonlinear Monte Carlo", "", _monte_carlo_settings(acceptance), "",
+        "## Gate (c): the nonlinear Monte Carlo", "", _monte_carlo_settings(acceptance, Path(folder)), "",
         monte_carlo_table(acceptance), "",
         *(["Unstable samples:", "", *unstable, ""] if unstable else ["Every sample of the last run is stable.", ""]),
     ])

@@ -134,7 +134,7 @@ def summary_markdown(variants: Mapping[str, DesignVariant], shipped: str, reason
                   f"### Spray deposit, {v.label}", "",
                   "Nozzles every 0.5 m, 110 degree flat fans at 0.5 m (`sprayboom dose --help`); nominal plant:", "",
                   dose_table(list(v.dose)), "",
-                  *([f"At the betas of gates (a) and (b):", "", dose_table(list(v.first_dose)), ""] if v.first_dose else []),
+                  *(["At the betas of gates (a) and (b):", "", dose_table(list(v.first_dose)), ""] if v.first_dose else []),
                   f"### Validation on the nonlinear plant, {v.label}", "",
                   f"{duration_s:g} s per run; tip RMS and peak about the run's mean after {SETTLE_S:g} s; 'mean' is "
                   "the static offset of the boom, which the accelerometer feedback does not act on.", "",

@@ -46,7 +46,7 @@ from reporting.files import output_folder, save_figure, write_json, write_text
 from reporting.identification import write_identification
 from reporting.summary import summary_document, summary_markdown
 from reporting.validation import tips_figure
-from studies.acceptance import Acceptance, MonteCarloSettings, accept_design
+from studies.acceptance import Acceptance, MonteCarloSettings, accept_design, controller_fmus
 from studies.design_variant import VARIANTS, DesignVariant, choose_shipped
 from studies.dose import compare_dose
 from studies.isolation import isolation_bound
@@ -113,7 +113,7 @@ def run_main_job(out_dir: str | Path, identification: IdentificationSettings = I
             stage.note(f"{len(off_specs)} runs with the controller off")
             # switched off, a controller outputs zero whatever its matrices: these runs serve both
             off_runs = run_all(folders["without_compensation"], off_specs, progress=bars, client=client)
-            off_by = {(BUILTIN_TRACKS[s.track].name, s.variant): r for s, (_, r) in zip(off_specs, off_runs)}
+            off_by = _by_track(off_specs, off_runs)
             results: dict[str, DesignVariant] = {}
             on_by: dict[str, dict[tuple[str, str], Any]] = {}
             nominal_off = [(m, r) for s, (m, r) in zip(off_specs, off_runs) if s.variant == "nominal"]
@@ -121,19 +121,18 @@ def run_main_job(out_dir: str | Path, identification: IdentificationSettings = I
             for key, acc in acceptances.items():
                 stage.note(f"{len(on_specs)} runs {VARIANTS[key]}")
                 on_runs = run_all(folders[key], on_specs, progress=bars, client=client)
-                nominal_results = {(BUILTIN_TRACKS[s.track].name, s.variant): r for s, (_, r) in zip(on_specs, on_runs)}
+                nominal_results = _by_track(on_specs, on_runs)
                 first, first_dose = (), ()
                 if acc.first is not None and len(acc.steps) > 1:  # what gate (c)'s raise of beta cost
                     from_first = fmus_for(fmus, Acceptance(acc.first, acc.steps[:1]),
                                           out / "variants" / key / "gates_a_b")
                     first_runs = run_all(from_first, nominal_on, progress=bars, client=client)
                     first = tuple(compare(nominal_off + first_runs))
-                    first_dose = _dose(off_by, {(BUILTIN_TRACKS[s.track].name, s.variant): r
-                                                for s, (_, r) in zip(nominal_on, first_runs)})
+                    first_dose = _dose(off_by, _by_track(nominal_on, first_runs))
                 results[key] = DesignVariant(key, idents[key], acc, tuple(compare(off_runs + on_runs)),
                                              out / "variants" / key / "design.json", first,
                                              _dose(off_by, nominal_results), first_dose)
-                on_by[key] = {(BUILTIN_TRACKS[s.track].name, s.variant): r for s, (_, r) in zip(on_specs, on_runs)}
+                on_by[key] = nominal_results
             stage.summary = f"{len(off_runs) + 2 * len(on_specs)} runs of {duration_s:g} s on the nonlinear plant"
 
     with progress.stage("report") as stage:
@@ -177,6 +176,11 @@ def _dose(off_by: dict, on_by: dict) -> tuple:
                                                         BUILTIN_TRACKS[t].speed_m_s)) for t in (2, 1))
 
 
+def _by_track(specs: Any, runs: Any) -> dict[tuple[str, str], Any]:
+    """The recorded runs by (track name, plant variant)."""
+    return {(BUILTIN_TRACKS[s.track].name, s.variant): r for s, (_, r) in zip(specs, runs)}
+
+
 def fmus_for(fixed_fmus: Path, acceptance: Acceptance, folder: Path) -> Path:
     """``folder/fmus``: the fixed FMUs (FMI 2) and the variant's controller; writes the variant's
     design.json beside it, its provenance telling how the three gates judged it."""
@@ -184,12 +188,5 @@ def fmus_for(fixed_fmus: Path, acceptance: Acceptance, folder: Path) -> Path:
     design_file = acceptance.design.design_file
     provenance = {**design_file.provenance, "variant": folder.name, "acceptance": acceptance_document(acceptance)}
     design_path = write_design_file(folder / "design.json", replace(design_file, provenance=provenance))
-    target = folder / "fmus"
-    (target / "fmi2").mkdir(parents=True, exist_ok=True)
-    for fmu in (fixed_fmus / "fmi2").glob("*.fmu"):
-        if fmu.stem not in design_file_models():
-            shutil.copy(fmu, target / "fmi2" / fmu.name)
-    for model in design_file_models():
-        build_model(model, target, (2,), design_file=design_path)
-    return target
+    return controller_fmus(fixed_fmus, design_path, folder / "fmus")
 

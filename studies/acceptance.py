@@ -50,7 +50,8 @@ from typing import Any, Callable, Mapping
 
 from common.errors import StudyError
 from controller.design import CHANNELS, DesignSettings, SuspensionController, design_controller
-from fmubuild.build import build_model
+from controller.robustness import BETA_MAX
+from fmubuild.build import build_model, design_file_models
 from fmubuild.design_file import write_design_file
 from identification.identify import Identification
 from models.suspension import COMPONENTS
@@ -125,6 +126,11 @@ class MonteCarloStep:
         return self.table.stable_count == len(self.table.rows)
 
     @property
+    def spec_file(self) -> Path:
+        """The campaign spec :func:`monte_carlo` wrote beside the design: ``sprayboom campaign`` reruns it."""
+        return Path(self.table.spec.design).with_suffix(".toml")
+
+    @property
     def unstable(self) -> list[Mapping[str, Any]]:
         return [r for r in self.table.rows if not r["stable"]]
 
@@ -170,14 +176,17 @@ class Acceptance:
         return self.design.channel(channel).iteration.binding
 
 
-def _controller_fmus(fixed_fmus: Path, design_path: Path, folder: Path) -> Path:
-    """A campaign folder: the fixed FMUs (FMI 2) beside a controller built with ``design_path``."""
+def controller_fmus(fixed_fmus: Path, design_path: Path, folder: Path) -> Path:
+    """``folder`` (emptied first): the fixed FMUs (FMI 2) beside the models that take a design
+    file (the controller), built with ``design_path``."""
+    takes_design = design_file_models()
     shutil.rmtree(folder, ignore_errors=True)
     (folder / "fmi2").mkdir(parents=True)
     for model in COMPONENTS:
-        if model != "BoomController":
+        if model not in takes_design:
             shutil.copy(fixed_fmus / "fmi2" / f"{model}.fmu", folder / "fmi2" / f"{model}.fmu")
-    build_model("BoomController", folder, (2,), design_file=design_path)
+    for model in takes_design:
+        build_model(model, folder, (2,), design_file=design_path)
     return folder
 
 
@@ -195,9 +204,9 @@ def monte_carlo(design: SuspensionController, fixed_fmus: str | Path, work_dir: 
     work = Path(work_dir)
     work.mkdir(parents=True, exist_ok=True)
     design_path = write_design_file(work / f"{label}.json", design.design_file)
-    folder = _controller_fmus(Path(fixed_fmus), design_path, work / label)
+    folder = controller_fmus(Path(fixed_fmus), design_path, work / label)
     spec = settings.spec(design_path, parameters)
-    write_campaign_spec(spec, work / f"{label}.toml")  # `sprayboom campaign` runs this Monte Carlo again
+    write_campaign_spec(spec, design_path.with_suffix(".toml"))  # MonteCarloStep.spec_file
     table = run_campaign(spec, client, workers=settings.workers, progress=progress,
                          fmus=read_campaign_fmus(folder, design_path))
     if table.failed_count:
@@ -241,6 +250,9 @@ def accept_design(ident: Identification, fixed_fmus: str | Path, work_dir: str |
         stepped = design_controller(ident, replace(settings, beta=raised))
         # a fixed beta is reported by gates (a) and (b), not iterated: it must pass them too
         while not all(stepped.channel(n).iteration.rows[0].accepted for n in CHANNELS):
+            if max(raised) > BETA_MAX:  # the beta iteration's own bound: a search upwards must end too
+                raise StudyError(f"gate (c): no beta up to {BETA_MAX:g} passes gates (a) and (b) again "
+                                 f"(last tried {raised[0]:.3g} / {raised[1]:.3g})")
             raised = tuple(b * monte.beta_step for b in raised)
             stepped = design_controller(ident, replace(settings, beta=raised))
         design = stepped

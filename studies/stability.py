@@ -90,14 +90,18 @@ def third_rms(signal: np.ndarray) -> tuple[float, float]:
 
 def third_rms_ratio(signal: np.ndarray) -> float:
     """RMS about the mean of the last third over that of the middle third of ``signal``."""
-    rms_middle, rms_last = third_rms(signal)
+    return _ratio(*third_rms(signal))
+
+
+def _ratio(rms_middle: float, rms_last: float) -> float:
     if rms_middle == 0.0:
         return 1.0 if rms_last == 0.0 else np.inf
     return rms_last / rms_middle
 
 
 def longest_true_run(mask: np.ndarray) -> int:
-    """Samples in the longest run of True."""
+    """Samples in the longest run of True (controller.robustness.longest_run does the same; not
+    imported from there, which would load python-control into every campaign worker)."""
     m = np.concatenate([[0], np.asarray(mask, dtype=np.int8), [0]])
     d = np.diff(m)
     starts, ends = np.nonzero(d == 1)[0], np.nonzero(d == -1)[0]
@@ -145,9 +149,10 @@ def assess_stability(off: Mapping[str, np.ndarray] | np.ndarray, on: Mapping[str
         # growth the track itself shows is excused; a track that calms down excuses nothing
         reference = max(1.0, third_rms_ratio(np.asarray(off[f"BoomPlant.tip_{side}"], dtype=float)[after_off]))
         for name, x in ((f"tip_{side}", signals[i]), (f"rod_{side}", signals[2 + i]), (f"u_{side}", u[i])):
-            g = third_rms_ratio(x[after]) / reference
+            rms = third_rms(x[after])
+            g = _ratio(*rms) / reference
             if g > growth:
-                growth, worst, worst_rms = g, name, third_rms(x[after])
+                growth, worst, worst_rms = g, name, rms
     if growth > rule.growth_limit:
         # the RMS themselves tell a growing oscillation from a stuck rod that slipped once
         reasons.append(f"{worst} RMS grows {growth:.2f}x from the middle to the last third (limit {rule.growth_limit}; "

@@ -112,7 +112,7 @@ def run(fmu_dir: str | Path, spec: RunSpec) -> tuple[RunMetrics, np.ndarray]:
     system = boom_suspension(fmu_dir, 2, track=spec.track, controller_enabled=spec.enabled,
                              parameters={f"BoomPlant.{k}": v for k, v in spec.plant.items()})
     result = simulate_system(system, spec.duration_s, spec.step_s, outputs=list(RECORD), progress=False)
-    controller = next(c for c in system.components if c.name == "BoomController")
+    controller = system.component("BoomController")
     u_max = float(controller.parameters.get("u_max", describe_fmu(controller.fmu).variables["u_max"].start))
     return metrics(spec, result, u_max), result
 

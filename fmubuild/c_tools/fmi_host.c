@@ -55,12 +55,10 @@ int lib_load(FmuLib *lib, const char *path, int version, char *err, size_t err_s
         LOOKUP(debug2, "fmi2SetDebugLogging");
         LOOKUP(derivative2, "fmi2GetDirectionalDerivative");
         LOOKUP(cancel2, "fmi2CancelStep");
-        LOOKUP(status2, "fmi2GetStatus");
         LOOKUP(int_status2, "fmi2GetIntegerStatus");
         LOOKUP(set_time2, "fmi2SetTime");
     } else {
         LOOKUP(instantiate3, "fmi3InstantiateCoSimulation");
-        LOOKUP(instantiate_me3, "fmi3InstantiateModelExchange");
         LOOKUP(free3, "fmi3FreeInstance");
         LOOKUP(enter3, "fmi3EnterInitializationMode");
         LOOKUP(exit3, "fmi3ExitInitializationMode");
@@ -99,7 +97,6 @@ void lib_close(FmuLib *lib) {
 
 static void note(Inst *inst, int status, const char *message) {
     inst->messages++;
-    if (status > inst->worst_logged) inst->worst_logged = status;
     copy_text(inst->last_message, sizeof(inst->last_message), message);
     if (!inst->quiet) fprintf(stderr, "  [%d] %s\n", status, message);
 }
@@ -194,7 +191,7 @@ enum { FMI2_BATCH = 64 }; /* values converted per FMI 2 call (Boolean, Enumerati
 int h_get_enum(Inst *inst, const unsigned *vr, size_t nvr, int64_t *values, size_t n_values) {
     if (!V2) return L->get_int64_3(inst->c, vr, nvr, values, n_values);
     fmi2Integer n[FMI2_BATCH];
-    if (nvr > FMI2_BATCH) nvr = FMI2_BATCH;
+    if (nvr > FMI2_BATCH) return -1; /* never truncated silently */
     const int status = L->get_int2(inst->c, vr, nvr, n);
     for (size_t i = 0; i < nvr; i++) values[i] = n[i];
     return status;
@@ -203,7 +200,7 @@ int h_get_enum(Inst *inst, const unsigned *vr, size_t nvr, int64_t *values, size
 int h_set_enum(Inst *inst, const unsigned *vr, size_t nvr, const int64_t *values, size_t n_values) {
     if (!V2) return L->set_int64_3(inst->c, vr, nvr, values, n_values);
     fmi2Integer n[FMI2_BATCH];
-    if (nvr > FMI2_BATCH) nvr = FMI2_BATCH;
+    if (nvr > FMI2_BATCH) return -1; /* never truncated silently */
     for (size_t i = 0; i < nvr; i++) {
         if (values[i] < INT32_MIN || values[i] > INT32_MAX) return -1;
         n[i] = (fmi2Integer)values[i];
@@ -214,7 +211,7 @@ int h_set_enum(Inst *inst, const unsigned *vr, size_t nvr, const int64_t *values
 int h_get_bool(Inst *inst, const unsigned *vr, size_t nvr, bool *values, size_t n_values) {
     if (!V2) return L->get_bool3(inst->c, vr, nvr, values, n_values);
     fmi2Boolean b[FMI2_BATCH];
-    if (nvr > FMI2_BATCH) nvr = FMI2_BATCH;
+    if (nvr > FMI2_BATCH) return -1; /* never truncated silently */
     const int status = L->get_bool2(inst->c, vr, nvr, b);
     for (size_t i = 0; i < nvr; i++) values[i] = b[i] != 0;
     return status;
@@ -223,7 +220,7 @@ int h_get_bool(Inst *inst, const unsigned *vr, size_t nvr, bool *values, size_t 
 int h_set_bool(Inst *inst, const unsigned *vr, size_t nvr, const bool *values, size_t n_values) {
     if (!V2) return L->set_bool3(inst->c, vr, nvr, values, n_values);
     fmi2Boolean b[FMI2_BATCH];
-    if (nvr > FMI2_BATCH) nvr = FMI2_BATCH;
+    if (nvr > FMI2_BATCH) return -1; /* never truncated silently */
     for (size_t i = 0; i < nvr; i++) b[i] = values[i];
     return L->set_bool2(inst->c, vr, nvr, b);
 }

@@ -46,12 +46,10 @@ typedef struct {
     fmi2SetDebugLoggingTYPE *debug2;
     fmi2GetDirectionalDerivativeTYPE *derivative2;
     fmi2CancelStepTYPE *cancel2;
-    fmi2GetStatusTYPE *status2;
     fmi2GetIntegerStatusTYPE *int_status2;
     fmi2SetTimeTYPE *set_time2;
     /* FMI 3 */
     fmi3InstantiateCoSimulationTYPE *instantiate3;
-    fmi3InstantiateModelExchangeTYPE *instantiate_me3;
     fmi3FreeInstanceTYPE *free3;
     fmi3EnterInitializationModeTYPE *enter3;
     fmi3ExitInitializationModeTYPE *exit3;
@@ -87,7 +85,6 @@ typedef struct {
     fmi2CallbackFunctions cb2;
     double start_time;        /* FMI 3: given at enter_init */
     long messages;            /* messages the FMU logged so far */
-    int worst_logged;         /* worst status among them */
     bool quiet;               /* do not print messages */
     char last_message[512];
 } Inst;

@@ -38,7 +38,7 @@ static Var vars[MAX_VARS];
 static int n_vars;
 static volatile long current_sequence = -1;
 static volatile int current_call = -1;
-static long violations, refusals, calls, steps_ok, restores_ok, deserialized_ok;
+static long violations, calls, steps_ok, restores_ok, deserialized_ok;
 static long enum_round_trips, enum_int32_refused; /* Enumeration values set and read back; Int32 calls refused for the type */
 static long by_status[5];
 
@@ -149,7 +149,6 @@ static void violation(const char *format, ...) {
 static void check(Run *r, const char *what, int status, long messages_before) {
     calls++;
     if (status >= 0 && status <= 4) by_status[status]++;
-    if (status != H_OK) refusals++;
     if (status != H_OK && r->inst.messages == messages_before) violation("%s returned %d without a message", what, status);
 }
 
