@@ -24,7 +24,7 @@ from controller.mixed_sensitivity import ChannelSynthesis
 from controller.gates import MarginRule, margin_check
 from controller.robustness import BetaIteration, PaperRule, SpikeRule, beta_iteration, fixed_beta
 from controller.weights import sensitivity_weight, washout_filter
-from fmubuild.design_file import DesignFile, FrictionCompensation
+from fmubuild.design_file import DesignFile
 from identification.frf import LOW_POWER_FRACTION, informative_lines
 from identification.identify import CHANNELS, Identification, IdentifiedChannel
 
@@ -184,10 +184,15 @@ def design_controller(ident: Identification, settings: DesignSettings = DesignSe
            for name, res in results.items()},
         "loop_check": {"stable": bool(loop.stable), "spectral_radius": float(loop.spectral_radius)},
     }
-    compensation = None
-    if ident.deadband is not None:  # identified through the compensation: the controller keeps it on
-        compensation = FrictionCompensation(True, ident.deadband.extend_m, ident.deadband.retract_m)
+    compensation = ident.compensation  # identified through the compensation: the controller keeps it on
+    if compensation is not None:
         provenance["friction_compensation"] = {
-            "deadband_extend_m": ident.deadband.extend_m, "deadband_retract_m": ident.deadband.retract_m,
-            "source": "ramp experiments on the rig at 20 and 40 mm/s, extrapolated to zero speed"}
+            "deadband_extend_m": compensation.deadband_extend, "deadband_retract_m": compensation.deadband_retract,
+            "source": ("the smallest dead band over the corners of the Monte Carlo box (" +
+                       ", ".join(f"{k} {lo:.4g}-{hi:.4g}" for k, (lo, hi) in ident.robust.box.items()) +
+                       "), each measured by ramps on the rig at 20 and 40 mm/s, extrapolated to zero speed"
+                       if ident.robust is not None else
+                       "ramp experiments on the rig at 20 and 40 mm/s, extrapolated to zero speed"),
+            **({} if ident.deadband is None else {"measured_extend_m": ident.deadband.extend_m,
+                                                  "measured_retract_m": ident.deadband.retract_m})}
     return SuspensionController(settings, t, r, controller, loop, to_design_file(controller, provenance, compensation))

@@ -71,6 +71,9 @@ CHUNK_SECONDS = 0.25
 
 #: One raw FMI call of the plan: ``function(*args)`` returns an FMI status.
 Action = tuple[Callable[..., int], tuple]
+#: Watches a run chunk by chunk: ``monitor(times, rows)`` (rows: the recorded outputs, in order)
+#: returns True to end the run there.
+Monitor = Callable[[np.ndarray, np.ndarray], bool]
 
 
 def stepping_order(system: System, variables: Mapping[str, Mapping[str, FmuVariable]]) -> list[str]:
@@ -426,15 +429,24 @@ class RunStats:
 
 
 def run_plan(plan: RunPlan, n_steps: int, every: int, recorder: Any, progress: bool | None = None,
-             loop: PythonLoop | KernelLoop | None = None) -> None:
+             loop: PythonLoop | KernelLoop | None = None, monitor: Monitor | None = None,
+             monitor_steps: int | None = None) -> int:
     """Step from the plan's start through ``n_steps`` steps, handing ``recorder.write(times, rows)``
-    the initial row and then each chunk's rows (one per ``every`` steps)."""
+    the initial row and then each chunk's rows (one per ``every`` steps).
+
+    With a ``monitor``, chunks end on multiples of ``monitor_steps`` steps (when given) and the
+    monitor sees every chunk the recorder sees; when it returns True the run ends there. Returns
+    the steps made."""
     loop = loop or PythonLoop(plan)
     record = plan.record_index
-    recorder.write(np.array([plan.start_time]), plan.signals[record][None, :])
+    first = np.array([plan.start_time]), plan.signals[record][None, :]
+    recorder.write(*first)
+    if monitor is not None and monitor(*first):
+        return 0
     bar = tqdm(total=n_steps, unit="step", disable=(None if progress is None else not progress),
                file=sys.stderr, mininterval=0.5)
-    chunk, k = min(n_steps, 1000), 0
+    fixed = monitor_steps if monitor is not None and monitor_steps else None
+    chunk, k = (fixed or min(n_steps, 1000)), 0
     try:
         while k < n_steps:
             k_end = min(n_steps, k + chunk)
@@ -447,9 +459,13 @@ def run_plan(plan: RunPlan, n_steps: int, every: int, recorder: Any, progress: b
             recorder.write(plan.step_times(recorded), rows)
             bar.update(k_end - k)
             k = k_end
-            chunk = int(min(max(chunk * CHUNK_SECONDS / max(elapsed, 1e-6), 100), 4 * chunk, 1_000_000))
+            if monitor is not None and monitor(plan.step_times(recorded), rows):
+                break
+            if fixed is None:
+                chunk = int(min(max(chunk * CHUNK_SECONDS / max(elapsed, 1e-6), 100), 4 * chunk, 1_000_000))
     finally:
         bar.close()
+    return k
 
 
 def _loop_factory(engine: str) -> Callable[[RunPlan], PythonLoop | KernelLoop]:
@@ -473,7 +489,8 @@ def simulate_system(system: System, stop_time: float | None = None, step_size: f
                     output_interval: float | None = None, inputs: Any = None,
                     parameters: Mapping[str, Any] | None = None, progress: bool | None = None,
                     logging_on: bool = False, output: str | Path | None = None, engine: str = "auto",
-                    stats: RunStats | None = None) -> np.ndarray | StreamedResult:
+                    stats: RunStats | None = None, monitor: Monitor | None = None,
+                    monitor_interval: float | None = None) -> np.ndarray | StreamedResult:
     """Run a system at a fixed communication step.
 
     Parameters
@@ -496,6 +513,10 @@ def simulate_system(system: System, stop_time: float | None = None, step_size: f
         the same whatever the run's length
     engine : ``"auto"``, ``"c"`` or ``"python"`` (module docstring); the results are the same
     stats : a :class:`RunStats` to fill with the run's timings (and profile)
+    monitor : ``monitor(times, rows)`` sees every recorded chunk (rows: the ``outputs`` in order)
+        and returns True to end the run there: the result then stops at that chunk's last row
+    monitor_interval : with a monitor, the chunks' length [s] (a multiple of the step; default:
+        as without one, about a quarter of a second of wall time)
 
     Returns
     -------
@@ -514,6 +535,12 @@ def simulate_system(system: System, stop_time: float | None = None, step_size: f
     stop_time = system.stop_time if stop_time is None else stop_time
     step_size = system.step_size if step_size is None else step_size
     n_steps, every = _run_arguments(start_time, stop_time, step_size, output_interval)
+    monitor_steps = None
+    if monitor_interval is not None:
+        monitor_steps = int(round(monitor_interval / step_size))
+        if monitor_steps < 1 or abs(monitor_steps * step_size - monitor_interval) > 1e-9 * max(1.0, monitor_interval):
+            raise InputError(f"monitor_interval = {monitor_interval!r} s must be a multiple of step_size = "
+                             f"{step_size!r} s")
 
     variables = check_system(system)
     order = stepping_order(system, variables) if scheme == "gauss-seidel" else [c.name for c in system.components]
@@ -542,7 +569,7 @@ def simulate_system(system: System, stop_time: float | None = None, step_size: f
             if stats is not None and stats.profile and isinstance(loop, KernelLoop):
                 loop = KernelLoop(plan, loop.library, profile=True)
             initialized = time.perf_counter()
-            run_plan(plan, n_steps, every, recorder, progress, loop)
+            n_steps = run_plan(plan, n_steps, every, recorder, progress, loop, monitor, monitor_steps)
             stepped = time.perf_counter()
             for name in plan.order:
                 plan.components[name].terminate()

@@ -9,6 +9,21 @@ and takes the median lag over the middle half of each ramp, rising and falling a
 asymmetry makes the two differ about four-fold). The lag's speed-independent part, the straight
 line through the two speeds extrapolated to zero, is the dead band that a dead-band inverse in
 the controller adds to its command (:class:`fmubuild.design_file.FrictionCompensation`).
+
+A dead-band inverse is safe only where it does not exceed the dead band it meets: a smaller one
+leaves a smaller dead band (the composite stays in the sector [0, 1]), a larger one overshoots at
+every reversal, a relay that the loop can turn into a limit cycle (the compensated design of the
+design-gates issue was unstable where the seals were lighter and the valves slower). The
+compensation that is safe over a box of plant parameters is therefore the smallest dead band in
+the box (:func:`robust_deadband`): measured the same way at every corner of the box over the
+parameters the dead band depends on (:data:`DEADBAND_PARAMETERS`: the seal friction's levels and
+the position loop's gain, DESIGN's ``F_C / (Kp A)``), the others at their values, and per
+direction the smallest of them. The dead band is monotonic in each of these but for small
+non-monotonic parts (a lower static ratio widens the retracting one by 3 % at nominal friction),
+so the minimum over the corners is taken rather than one corner chosen. The other parameters of
+the gate-(c) box (masses, viscous friction, bulk modulus, valve bandwidth) change the lag's
+speed-dependent part, which the extrapolation to zero speed removes. This form was chosen, with
+this reason, before any Monte Carlo saw it (the gate-(c) issue).
 """
 
 from __future__ import annotations
@@ -20,9 +35,13 @@ from typing import Any, Mapping, Sequence
 import numpy as np
 
 from common.errors import IdentificationError
+from cosim.parallel import run_parallel
 from plant.simulate import simulate_plant
 
 SIDES = ("left", "right")
+#: The plant parameters the dead band depends on: the seals' Coulomb level, their pressure and
+#: static parts, and the position loops' gain.
+DEADBAND_PARAMETERS = ("F_coulomb", "mu_seal", "static_ratio", "Kp")
 
 
 @dataclass(frozen=True)
@@ -115,3 +134,61 @@ def identify_deadband(fmu_path: str | Path, speeds_m_s: Sequence[float] = (0.02,
                                       "no dead band to invert")
         edges.append(float(zero_speed))
     return DeadBand(edges[0], edges[1], tuple(lags), float(amplitude_m))
+
+
+@dataclass(frozen=True)
+class RobustDeadBand:
+    """The dead band that a compensation may invert everywhere in a box (module docstring).
+
+    ``extend_m``, ``retract_m``: per direction the smallest over the corners [m]; ``nominal``: the
+    dead band at the plant's own parameters; ``corners``: each corner's parameters and dead band;
+    ``box``: the ranges the corners span.
+    """
+
+    extend_m: float
+    retract_m: float
+    nominal: DeadBand
+    corners: tuple[tuple[Mapping[str, float], DeadBand], ...]
+    box: Mapping[str, tuple[float, float]]
+
+    @property
+    def fractions(self) -> tuple[float, float]:
+        """The compensation as a fraction of the nominal dead band, extending and retracting."""
+        return self.extend_m / self.nominal.extend_m, self.retract_m / self.nominal.retract_m
+
+
+def _corner_deadband(fmu_path: str, parameters: Mapping[str, Any]) -> DeadBand:
+    return identify_deadband(fmu_path, parameters=parameters)
+
+
+def robust_deadband(fmu_path: str | Path, box: Mapping[str, Sequence[float]], parameters: Mapping[str, Any] | None = None,
+                    client: Any = None, nominal: DeadBand | None = None) -> RobustDeadBand:
+    """The smallest dead band over the corners of ``box`` (module docstring).
+
+    Parameters
+    ----------
+    fmu_path : the plant FMU (the rig)
+    box : plant parameter -> (low, high); the corners span those of :data:`DEADBAND_PARAMETERS`
+        it names, the others stay at ``parameters``
+    parameters : the plant's parameter overrides (the rig's)
+    client : a dask Client to measure the corners on (None: a local cluster)
+    nominal : the dead band at ``parameters``, when measured already
+
+    Raises
+    ------
+    IdentificationError
+        when the box names none of :data:`DEADBAND_PARAMETERS`, or a corner has no dead band.
+    """
+    names = [n for n in DEADBAND_PARAMETERS if n in box]
+    if not names:
+        raise IdentificationError(f"the box names none of the dead band's parameters ({', '.join(DEADBAND_PARAMETERS)})")
+    ranges = {n: (float(box[n][0]), float(box[n][1])) for n in names}
+    base = dict(parameters or {})
+    corners = [{**base, **{n: ranges[n][(k >> i) & 1] for i, n in enumerate(names)}} for k in range(2 ** len(names))]
+    jobs = [(str(fmu_path), c) for c in corners]
+    if nominal is None:
+        jobs.append((str(fmu_path), base))
+    measured = run_parallel(_corner_deadband, jobs, progress=False, unit="corner", client=client)
+    nominal = nominal or measured[-1]
+    pairs = tuple((dict((n, c[n]) for n in names), d) for c, d in zip(corners, measured))
+    return RobustDeadBand(min(d.extend_m for _, d in pairs), min(d.retract_m for _, d in pairs), nominal, pairs, ranges)

@@ -21,7 +21,7 @@ from __future__ import annotations
 import time
 from dataclasses import dataclass, replace
 from pathlib import Path
-from typing import Any, Mapping
+from typing import Any, Mapping, Sequence
 
 import numpy as np
 
@@ -35,7 +35,7 @@ from plant.parameters import check_parameters, default_parameters
 from cosim.variables import describe_fmu
 from fmubuild.build import build_model
 from fmubuild.design_file import FrictionCompensation, pass_through_design, write_design_file
-from identification.deadband import DeadBand, identify_deadband
+from identification.deadband import DeadBand, RobustDeadBand, identify_deadband, robust_deadband
 from plant.rig import Experiment, run_experiments
 
 CHANNELS = ("translation", "rotation")
@@ -136,8 +136,13 @@ class Identification:
     decoupled_average: Decoupled  # of the mean 2x2 FRF
     wall_s: float = 0.0
     fmu: str = ""
-    #: the position loops' dead band, when the experiments ran through the friction compensation
+    #: the position loops' dead band at the plant's parameters, when the experiments ran through
+    #: the friction compensation
     deadband: DeadBand | None = None
+    #: the dead-band inverse the experiments ran through (the controller keeps it)
+    compensation: FrictionCompensation | None = None
+    #: the smallest dead band over the box, when the compensation is the robust one
+    robust: RobustDeadBand | None = None
 
     def channel(self, name: str) -> IdentifiedChannel:
         return {"translation": self.translation, "rotation": self.rotation}[name]
@@ -248,21 +253,27 @@ def identify(fmu_path: str | Path, settings: IdentificationSettings = Identifica
 def identify_compensated(fmu_path: str | Path, work_dir: str | Path,
                          settings: IdentificationSettings = IdentificationSettings(),
                          parameters: Mapping[str, Any] | None = None, progress: bool | None = False,
-                         client: Any = None) -> Identification:
+                         client: Any = None, box: Mapping[str, Sequence[float]] | None = None) -> Identification:
     """The identification of a controller with friction compensation: the dead band from ramps on
     the rig (:func:`identification.deadband.identify_deadband`), then the experiments through a
     pass-through BoomController FMU (built in ``work_dir``) that inverts it, so that the model is
-    that of the compensated actuator."""
+    that of the compensated actuator.
+
+    ``box``: plant parameter ranges the compensation must be safe over; it then inverts the
+    smallest dead band of the box (:func:`identification.deadband.robust_deadband`) rather than
+    the one measured at the plant's parameters."""
     start = time.perf_counter()
     parameters = check_parameters(parameters or {})
     deadband = identify_deadband(fmu_path, parameters=parameters)
+    robust = None if box is None else robust_deadband(fmu_path, box, parameters, client, nominal=deadband)
+    inverted = (deadband.extend_m, deadband.retract_m) if robust is None else (robust.extend_m, robust.retract_m)
+    compensation = FrictionCompensation(True, *inverted)
     work_dir = Path(work_dir)
     work_dir.mkdir(parents=True, exist_ok=True)
-    design = pass_through_design(1.0 / settings.fs_hz, FrictionCompensation(True, deadband.extend_m,
-                                                                          deadband.retract_m))
+    design = pass_through_design(1.0 / settings.fs_hz, compensation)
     design_path = write_design_file(work_dir / "compensator.json", design)
     (compensator,) = build_model("BoomController", work_dir, (describe_fmu(fmu_path).fmi_version,),
                                  design_file=design_path)
     result = identify(fmu_path, settings, parameters, progress, compensator, deadband, client)
-    return replace(result, wall_s=time.perf_counter() - start)
+    return replace(result, wall_s=time.perf_counter() - start, compensation=compensation, robust=robust)
 

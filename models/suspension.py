@@ -34,7 +34,8 @@ SYSTEM_FILE = "BoomSuspension.ssp"
 
 def boom_suspension(fmu_dir: str | Path, fmi_version: int = 2, track: int = 2, speed_m_s: float | None = None,
                     controller_enabled: bool = True, parameters: Mapping[str, Any] | None = None,
-                    step_size: float = 1e-3, stop_time: float = 60.0) -> System:
+                    step_size: float = 1e-3, stop_time: float = 60.0,
+                    fmus: Mapping[str, str | Path] | None = None) -> System:
     """The four-FMU system from ``fmu_dir/fmi<version>/<Model>.fmu``.
 
     Parameters
@@ -44,8 +45,11 @@ def boom_suspension(fmu_dir: str | Path, fmi_version: int = 2, track: int = 2, s
         track's test speed; the rough one's for a user profile)
     controller_enabled : BoomController.enabled
     parameters : further ``Component.variable`` values
+    fmus : model -> its FMU (archive or extracted folder), in place of the one in ``fmu_dir``
     """
     folder = Path(fmu_dir) / f"fmi{fmi_version}"
+    paths = {m: folder / f"{m}.fmu" for m in COMPONENTS}
+    paths.update({m: Path(p) for m, p in (fmus or {}).items()})
     speed = speed_m_s if speed_m_s is not None else BUILTIN_TRACKS.get(track, BUILTIN_TRACKS[2]).speed_m_s
     values: dict[str, dict[str, Any]] = {m: {} for m in COMPONENTS}
     values["Track"].update(track=track, speed=speed)
@@ -53,7 +57,7 @@ def boom_suspension(fmu_dir: str | Path, fmi_version: int = 2, track: int = 2, s
     values["BoomController"]["enabled"] = controller_enabled
     system = System(
         name="BoomSuspension",
-        components=tuple(ComponentSpec(m, folder / f"{m}.fmu", values[m]) for m in COMPONENTS),
+        components=tuple(ComponentSpec(m, paths[m], values[m]) for m in COMPONENTS),
         connections=CONNECTIONS, step_size=step_size, stop_time=stop_time)
     return system.with_parameters(parameters or {})
 
