@@ -15,15 +15,17 @@ leaves a smaller dead band (the composite stays in the sector [0, 1]), a larger 
 every reversal, a relay that the loop can turn into a limit cycle (the compensated design of the
 design-gates issue was unstable where the seals were lighter and the valves slower). The
 compensation that is safe over a box of plant parameters is therefore the smallest dead band in
-the box (:func:`robust_deadband`): measured the same way at every corner of the box over the
-parameters the dead band depends on (:data:`DEADBAND_PARAMETERS`: the seal friction's levels and
-the position loop's gain, DESIGN's ``F_C / (Kp A)``), the others at their values, and per
-direction the smallest of them. The dead band is monotonic in each of these but for small
-non-monotonic parts (a lower static ratio widens the retracting one by 3 % at nominal friction),
-so the minimum over the corners is taken rather than one corner chosen. The other parameters of
-the gate-(c) box (masses, viscous friction, bulk modulus, valve bandwidth) change the lag's
-speed-dependent part, which the extrapolation to zero speed removes. This form was chosen, with
-this reason, before any Monte Carlo saw it (the gate-(c) issue).
+the box (:func:`robust_deadband`). The dead band is the seals' friction over the position loop's
+stiffness (DESIGN: ``F_C / (Kp A)``): it grows with the friction levels (``F_coulomb``,
+``mu_seal``) and falls with the gain (``Kp``), so its smallest value lies where those are at the
+box's low, low and high ends; the static ratio moves it either way by a few per cent, so both
+its ends are measured there, the same way as the nominal one, and per direction the smaller
+taken (:data:`DEADBAND_GROWS_WITH`, :data:`DEADBAND_FALLS_WITH`, :data:`DEADBAND_EITHER`). The
+other parameters of the gate-(c) box (masses, viscous friction, bulk modulus, valve bandwidth)
+change the lag's speed-dependent part, which the extrapolation to zero speed removes. (At the
+box's high-friction corners the 30 mm ramps do not move the rods far enough to measure a lag;
+the minimum does not need them.) This form was chosen, with this reason, before any Monte Carlo
+saw it (the gate-(c) issue).
 """
 
 from __future__ import annotations
@@ -39,9 +41,12 @@ from cosim.parallel import run_parallel
 from plant.simulate import simulate_plant
 
 SIDES = ("left", "right")
-#: The plant parameters the dead band depends on: the seals' Coulomb level, their pressure and
-#: static parts, and the position loops' gain.
-DEADBAND_PARAMETERS = ("F_coulomb", "mu_seal", "static_ratio", "Kp")
+#: Plant parameters the dead band grows with (the seals' Coulomb level and pressure part), falls
+#: with (the position loops' gain), and moves either way with (the seals' static part).
+DEADBAND_GROWS_WITH = ("F_coulomb", "mu_seal")
+DEADBAND_FALLS_WITH = ("Kp",)
+DEADBAND_EITHER = ("static_ratio",)
+DEADBAND_PARAMETERS = DEADBAND_GROWS_WITH + DEADBAND_FALLS_WITH + DEADBAND_EITHER
 
 
 @dataclass(frozen=True)
@@ -140,9 +145,10 @@ def identify_deadband(fmu_path: str | Path, speeds_m_s: Sequence[float] = (0.02,
 class RobustDeadBand:
     """The dead band that a compensation may invert everywhere in a box (module docstring).
 
-    ``extend_m``, ``retract_m``: per direction the smallest over the corners [m]; ``nominal``: the
-    dead band at the plant's own parameters; ``corners``: each corner's parameters and dead band;
-    ``box``: the ranges the corners span.
+    ``extend_m``, ``retract_m``: per direction the smallest over the corners measured [m];
+    ``nominal``: the dead band at the plant's own parameters; ``corners``: each corner's
+    parameters (those of the box it sets) and dead band; ``box``: the box's ranges of
+    :data:`DEADBAND_PARAMETERS`.
     """
 
     extend_m: float
@@ -163,13 +169,13 @@ def _corner_deadband(fmu_path: str, parameters: Mapping[str, Any]) -> DeadBand:
 
 def robust_deadband(fmu_path: str | Path, box: Mapping[str, Sequence[float]], parameters: Mapping[str, Any] | None = None,
                     client: Any = None, nominal: DeadBand | None = None) -> RobustDeadBand:
-    """The smallest dead band over the corners of ``box`` (module docstring).
+    """The smallest dead band of ``box`` (module docstring).
 
     Parameters
     ----------
     fmu_path : the plant FMU (the rig)
-    box : plant parameter -> (low, high); the corners span those of :data:`DEADBAND_PARAMETERS`
-        it names, the others stay at ``parameters``
+    box : plant parameter -> (low, high); those of :data:`DEADBAND_PARAMETERS` it names set the
+        corners measured, the others stay at ``parameters``
     parameters : the plant's parameter overrides (the rig's)
     client : a dask Client to measure the corners on (None: a local cluster)
     nominal : the dead band at ``parameters``, when measured already
@@ -183,12 +189,15 @@ def robust_deadband(fmu_path: str | Path, box: Mapping[str, Sequence[float]], pa
     if not names:
         raise IdentificationError(f"the box names none of the dead band's parameters ({', '.join(DEADBAND_PARAMETERS)})")
     ranges = {n: (float(box[n][0]), float(box[n][1])) for n in names}
+    fixed = {n: ranges[n][0] for n in DEADBAND_GROWS_WITH if n in ranges}
+    fixed.update({n: ranges[n][1] for n in DEADBAND_FALLS_WITH if n in ranges})
+    either = [n for n in DEADBAND_EITHER if n in ranges]
     base = dict(parameters or {})
-    corners = [{**base, **{n: ranges[n][(k >> i) & 1] for i, n in enumerate(names)}} for k in range(2 ** len(names))]
-    jobs = [(str(fmu_path), c) for c in corners]
+    corners = [{**fixed, **{n: ranges[n][(k >> i) & 1] for i, n in enumerate(either)}} for k in range(2 ** len(either))]
+    jobs = [(str(fmu_path), {**base, **c}) for c in corners]
     if nominal is None:
         jobs.append((str(fmu_path), base))
     measured = run_parallel(_corner_deadband, jobs, progress=False, unit="corner", client=client)
     nominal = nominal or measured[-1]
-    pairs = tuple((dict((n, c[n]) for n in names), d) for c, d in zip(corners, measured))
+    pairs = tuple((c, d) for c, d in zip(corners, measured))
     return RobustDeadBand(min(d.extend_m for _, d in pairs), min(d.retract_m for _, d in pairs), nominal, pairs, ranges)

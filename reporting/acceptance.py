@@ -10,7 +10,8 @@ from common.tables import markdown_table
 from controller.design import CHANNELS
 from reporting.campaign import write_campaign
 from reporting.files import write_text
-from studies.acceptance import Acceptance, quantile_summary
+from reporting.stability import calibration_lines, criterion_text
+from studies.acceptance import Acceptance, calibration_summary, quantile_summary
 
 GATE_NAMES = {"a": "(a) robustness check", "b": "(b) margins", "c": "(c) Monte Carlo",
               "c (failed)": "(c) Monte Carlo, not passed", "beta_min": "none (beta_min reached)",
@@ -44,11 +45,11 @@ def monte_carlo_table(acceptance: Acceptance) -> str:
         q = step.table.quantiles()
         rows.append((str(i + 1), f"{step.betas[0]:.3g}", f"{step.betas[1]:.3g}",
                      f"{step.table.stable_count} / {len(step.table.rows)}",
-                     f"{step.unstable_without_control} / {len(step.table.rows)}",
+                     f"{step.unstable_without_control} / {len(step.table.rows)}", str(step.stopped_early),
                      f"{q['p10']:.2f}", f"{q['p50']:.2f}", f"{q['p90']:.2f}", f"{step.table.wall_s:.0f}"))
     return markdown_table(("run", "beta translation", "beta rotation", "stable",
-                           "unstable by the criterion with the controller off", "reduction p10", "p50", "p90",
-                           "wall [s]"), rows)
+                           "unstable by the criterion with the controller off", "runs stopped early",
+                           "reduction p10", "p50", "p90", "wall [s]"), rows)
 
 
 def _monte_carlo_settings(acceptance: Acceptance, folder: Path) -> str:
@@ -69,7 +70,8 @@ def unstable_lines(acceptance: Acceptance) -> list[str]:
 def acceptance_document(acceptance: Acceptance) -> dict[str, Any]:
     """JSON-ready numbers of the acceptance."""
     return {"passed": acceptance.passed, "binding": {name: acceptance.binding(name) for name in CHANNELS},
-            "monte_carlo": [quantile_summary(step) for step in acceptance.steps]}
+            "monte_carlo": [quantile_summary(step) for step in acceptance.steps],
+            "calibration": calibration_summary(acceptance.calibration)}
 
 
 def write_acceptance(acceptance: Acceptance, folder: str | Path) -> list[Path]:
@@ -79,8 +81,10 @@ def write_acceptance(acceptance: Acceptance, folder: str | Path) -> list[Path]:
     text = "\n".join([
         "# Design acceptance", "", gates_table(acceptance), "",
         "## Gate (c): the nonlinear Monte Carlo", "", _monte_carlo_settings(acceptance, Path(folder)), "",
+        criterion_text(acceptance.monte_carlo.table.spec.duration_s), "",
         monte_carlo_table(acceptance), "",
         *(["Unstable samples:", "", *unstable, ""] if unstable else ["Every sample of the last run is stable.", ""]),
+        "## Calibration of the stability criterion", "", *calibration_lines(acceptance.calibration),
     ])
     paths = [write_text(folder / "acceptance.md", text)]
     (folder / "monte_carlo").mkdir(parents=True, exist_ok=True)

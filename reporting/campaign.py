@@ -11,6 +11,7 @@ import numpy as np
 from matplotlib.figure import Figure
 
 from common.tables import markdown_table
+from reporting.stability import criterion_text
 from reporting.files import new_figure, save_figure, write_text
 from studies.campaign import CSV_NAME, SPEED, CampaignTable, write_rows_csv
 
@@ -58,8 +59,7 @@ def campaign_markdown(table: CampaignTable) -> str:
             "", counts, "",
             "Reduction = tip RMS (about the mean, after the 5 s settling) controller off / on; \"both tips\" is "
             "the RMS over both tips, sqrt(mean(off_l^2, off_r^2)) / sqrt(mean(on_l^2, on_r^2)). Quantiles over "
-            "the samples that ran, stable or not. Stable: studies.stability.assess_stability (no end stop, no RMS "
-            "growth from the middle to the last third beyond 1.5x the controller-off run's, no sustained clamp).",
+            "the samples that ran, stable or not.", "", criterion_text(table.spec.duration_s),
             "", quantiles, "", "## Spec", "", *_spec_lines(table)]
     unstable = [r for r in table.rows if not r["error"] and not r["stable"]]
     if unstable:

@@ -34,7 +34,7 @@ from cosim.master import ENGINES, SCHEMES, RunStats, simulate_system
 from cosim.results import check_output_path
 from cosim.ssp import read_ssp
 from sprayboom import build_command
-from studies.stability import shortest_judged_run_s
+from studies.stability import GATE_C_RUN_S, RULE, shortest_judged_run_s
 
 #: the shortest run the stability criterion can judge [s]
 SHORTEST_RUN_S = shortest_judged_run_s()
@@ -342,9 +342,12 @@ def parser() -> argparse.ArgumentParser:
                      help=f"length of each validation run [s], at least {SHORTEST_RUN_S:g} (default 60)")
     run.add_argument("--no-variants", action="store_true", help="skip the plant variants")
     run.add_argument("--monte-carlo-duration", type=positive("--monte-carlo-duration", "s", SHORTEST_RUN_S,
-                                                             inclusive=True), default=60.0,
-                     help="length of each run of gate (c)'s Monte Carlo [s] (default 60, the acceptance rule "
-                          "fixed with the gates; longer runs are another criterion, a maintainers' choice)")
+                                                             inclusive=True),
+                     default=GATE_C_RUN_S,
+                     help=f"length of each run of gate (c)'s Monte Carlo [s] (default "
+                          f"{GATE_C_RUN_S:g}, the decision of 2026-12-21; runs under "
+                          f"{RULE.growth_run_s:g} s are too short for the criterion's growth test and are judged "
+                          "without it)")
     run.add_argument("--workers", type=int, help="local dask worker processes (default: the CPU count)")
     sim = commands.add_parser("simulate", parents=[quiet], help="co-simulate an SSP system file")
     sim.add_argument("system", type=Path, help="SSP archive (.ssp), folder or .ssd file")

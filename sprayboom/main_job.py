@@ -18,7 +18,8 @@ Writes into DIR:
 * ``design.json`` (the shipped design file, for ``build_fmu.py --controller``), ``design.md``,
   ``robustness_*.png`` (Fig. 4), ``sensitivity.png``, ``monte_carlo.*``: the shipped design's;
 * ``variants/<with|without>_compensation/``: each variant's design, reports, Monte Carlo and
-  (with compensation) identification;
+  (with compensation) identification; ``variants/calibration/``: the designs and campaign specs
+  of the stability criterion's calibration controls;
 * ``validation_rough.png``, ``validation_smooth.png`` (Fig. 5) of the shipped design;
 * ``summary.json`` and ``summary.md`` with the tables of both variants.
 """
@@ -32,7 +33,7 @@ from pathlib import Path
 from typing import Any
 
 from common.progress import Progress
-from controller.design import DesignSettings
+from controller.design import DesignSettings, design_controller
 from cosim.cluster import cluster_client
 from fmubuild.build import build_all, build_model, design_file_models
 from fmubuild.design_file import write_design_file
@@ -46,7 +47,7 @@ from reporting.files import output_folder, save_figure, write_json, write_text
 from reporting.identification import write_identification
 from reporting.summary import summary_document, summary_markdown
 from reporting.validation import tips_figure
-from studies.acceptance import Acceptance, MonteCarloSettings, accept_design, controller_fmus
+from studies.acceptance import Acceptance, MonteCarloSettings, controller_fmus, gate_c, plant_box
 from studies.design_variant import VARIANTS, DesignVariant, choose_shipped
 from studies.dose import compare_dose
 from studies.isolation import isolation_bound
@@ -88,23 +89,37 @@ def run_main_job(out_dir: str | Path, identification: IdentificationSettings = I
             write_identification(idents["without_compensation"], out)
             folder = out / "variants" / "with_compensation"
             stage.note("the dead band, then the plant behind the friction compensation")
-            idents["with_compensation"] = identify_compensated(plant, folder / "rig", identification,
-                                                               progress=bars, client=client)
+            box = plant_box(None, monte_carlo.speed_kmh)  # the compensation must be safe over gate (c)'s box
+            idents["with_compensation"] = identify_compensated(
+                plant, folder / "rig", identification, progress=bars, client=client,
+                box={name.split(".", 1)[1]: r for name, r in box.items() if name.startswith("BoomPlant.")})
             write_identification(idents["with_compensation"], folder)
-            deadband = idents["with_compensation"].deadband
+            deadband, inverse = idents["with_compensation"].deadband, idents["with_compensation"].compensation
             stage.summary = (f"the plant, and the plant behind the friction compensation (dead band "
-                             f"{deadband.extend_m * 1e3:.2f} mm extending, {deadband.retract_m * 1e3:.2f} mm retracting)")
+                             f"{deadband.extend_m * 1e3:.2f} mm extending, {deadband.retract_m * 1e3:.2f} mm retracting; "
+                             f"inverted: the box's smallest, {inverse.deadband_extend * 1e3:.2f} and "
+                             f"{inverse.deadband_retract * 1e3:.2f} mm)")
 
-        acceptances: dict[str, Acceptance] = {}
-        for key, ident in idents.items():
-            with progress.stage("design") as stage:
-                acc = accept_design(ident, fmus, out / "variants" / key / "gate_c", design, monte_carlo, client,
-                                    bars, lambda text: stage.note(f"{VARIANTS[key]}: {text}"))
-                acceptances[key] = acc
-                stage.summary = (f"{VARIANTS[key]}: beta {acc.design.translation.iteration.beta:.3g} / "
-                                 f"{acc.design.rotation.iteration.beta:.3g}, Monte Carlo "
-                                 f"{acc.monte_carlo.table.stable_count}/{len(acc.monte_carlo.table.rows)} stable "
-                                 f"after {len(acc.steps)} run(s)")
+        with progress.stage("design") as stage:
+            candidates = {}
+            for key, ident in idents.items():
+                candidate = design_controller(ident, design, lambda text, k=key: stage.note(f"{VARIANTS[k]}: {text}"))
+                candidates[key] = (ident, candidate)
+            stage.summary = "; ".join(
+                f"{VARIANTS[key]}: beta {c.translation.iteration.beta:.3g} / {c.rotation.iteration.beta:.3g} after "
+                f"gates (a), (b)" for key, (_, c) in candidates.items())
+
+        with progress.stage("gate (c)") as stage:
+            acceptances = gate_c(candidates, fmus, out / "variants", design, monte_carlo, client, bars, stage.note,
+                                 VARIANTS)
+            controls = next(iter(acceptances.values())).calibration
+            stage.summary = "; ".join(
+                f"{VARIANTS[key]}: beta {acc.design.translation.iteration.beta:.3g} / "
+                f"{acc.design.rotation.iteration.beta:.3g}, {acc.monte_carlo.table.stable_count}/"
+                f"{len(acc.monte_carlo.table.rows)} stable after {len(acc.steps)} Monte Carlo(s)"
+                for key, acc in acceptances.items()) + (
+                f"; calibration: {sum(c.passed for c in controls)} of {len(controls)} controls as expected"
+                if controls else "")
 
         with progress.stage("validate") as stage:
             folders = {key: fmus_for(fmus, acc, out / "variants" / key) for key, acc in acceptances.items()}

@@ -7,11 +7,19 @@ The maintainers' decision of 2026-12-15 (DESIGN.md), fixed before any result was
   passes both, by bisection;
 * gate (c) is a nonlinear Monte Carlo on the campaign engine (:mod:`studies.campaign`): at least
   40 samples at a fixed seed over the box below, each run with the controller off and on; every
-  sample must be stable by the criterion of :mod:`studies.stability`. If one is not, both betas
-  are raised by ``beta_step`` (1.25, fixed beforehand: four steps double beta) and the
-  Monte Carlo runs again on the same samples, until it passes or ``max_steps`` is reached. The
-  gate that binds is then (c) for both channels; otherwise whichever of (a) and (b) turned down
-  the largest beta below the chosen one.
+  sample must be stable by the criterion of :mod:`studies.stability` (the decision of
+  2026-12-21: 600 s runs judged in 30 s windows after 10 s). If one is not, both betas are
+  raised by ``beta_step`` (1.25, fixed beforehand: four steps double beta) and the Monte Carlo
+  runs again on the same samples, until it passes or ``max_steps`` is reached. The gate that
+  binds is then (c) for both channels; otherwise whichever of (a) and (b) turned down the
+  largest beta below the chosen one.
+
+How it runs (:func:`gate_c`): the controller-off run of a sample does not depend on the design,
+so it runs once per sample and serves every beta step of every variant (the variants share the
+box, the seed and so the samples); the controller-on runs of one step of every variant still
+judged, and in the first step the calibration controls of the criterion
+(:mod:`studies.calibration`), are in flight together on the cluster; a run stops as soon as its
+verdict is certain.
 
 The box (``Component.variable``: range; the issue's box, and for the friction parameters that
 the plant-realism work added, their stated ranges):
@@ -43,20 +51,24 @@ row, or with other settings (longer runs, more samples).
 
 from __future__ import annotations
 
+import math
 import shutil
 from dataclasses import dataclass, replace
 from pathlib import Path
-from typing import Any, Callable, Mapping
+from typing import Any, Callable, Mapping, Sequence
 
 from common.errors import StudyError
 from controller.design import CHANNELS, DesignSettings, SuspensionController, design_controller
 from controller.robustness import BETA_MAX
 from fmubuild.build import build_model, design_file_models
-from fmubuild.design_file import write_design_file
+from fmubuild.design_file import DesignFile, write_design_file
 from identification.identify import Identification
 from models.suspension import COMPONENTS
 from plant.parameters import default_parameters
-from studies.campaign import CampaignSpec, CampaignTable, read_campaign_fmus, run_campaign, write_campaign_spec
+from studies.calibration import ControlResult, control_designs, judge_control, loop_gain_margin, off_control
+from studies.campaign import (CampaignFmus, CampaignRun, CampaignSpec, CampaignTable, read_campaign_fmus,
+                              run_campaigns, run_off_runs, sample_plan, write_campaign_spec)
+from studies.stability import GATE_C_RUN_S
 
 MONTE_CARLO_TRACKS = ("rough", "smooth", "ISO-B", "ISO-C", "ISO-D")
 KMH = 1.0 / 3.6
@@ -86,22 +98,26 @@ class MonteCarloSettings:
     """Gate (c)'s numbers (module docstring).
 
     samples, seed : at least 40 samples at a fixed seed
-    duration_s : each run [s], as the validation's
+    duration_s : each run [s] (600 s, the decision of 2026-12-21)
     tracks : cycled through the samples
     speed_kmh : the speed range [km/h]
     beta_step : factor on both betas after a failed Monte Carlo
     max_steps : raises of beta before the gate is declared failed (6: beta x3.8)
     workers : local dask workers when no client is given (default: the CPU count)
+    calibrate : run the criterion's calibration controls beside the first Monte Carlo
+    early_stop : end a controller-on run as soon as its verdict is certain (unstable)
     """
 
     samples: int = 40
     seed: int = 2026
-    duration_s: float = 60.0
+    duration_s: float = GATE_C_RUN_S
     tracks: tuple[str, ...] = MONTE_CARLO_TRACKS
     speed_kmh: tuple[float, float] = (3.0, 10.0)
     beta_step: float = 1.25
     max_steps: int = 6
     workers: int | None = None
+    calibrate: bool = True
+    early_stop: bool = True
 
     def __post_init__(self) -> None:
         if self.samples < 1 or self.beta_step <= 1.0 or self.max_steps < 0:
@@ -127,7 +143,7 @@ class MonteCarloStep:
 
     @property
     def spec_file(self) -> Path:
-        """The campaign spec :func:`monte_carlo` wrote beside the design: ``sprayboom campaign`` reruns it."""
+        """The campaign spec :func:`gate_c` wrote beside the design: ``sprayboom campaign`` reruns it."""
         return Path(self.table.spec.design).with_suffix(".toml")
 
     @property
@@ -136,9 +152,14 @@ class MonteCarloStep:
 
     @property
     def unstable_without_control(self) -> int:
-        """Samples whose controller-off run the criterion calls unstable (a diagnostic of the
-        criterion: no controller can be blamed for those)."""
+        """Samples whose controller-off run the criterion calls unstable (a negative control of
+        the criterion: no controller can be blamed for those)."""
         return sum(1 for r in self.table.rows if not r["stable_off"])
+
+    @property
+    def stopped_early(self) -> int:
+        """Controller-on runs that stopped before their end (their verdict was certain)."""
+        return sum(1 for r in self.table.rows if not r["error"] and r["judged_s"] < self.table.spec.duration_s - 1e-9)
 
 
 @dataclass(frozen=True)
@@ -147,12 +168,14 @@ class Acceptance:
 
     ``design``: the final design; ``steps``: every Monte Carlo, in order; ``passed``: the last one
     passed (every sample stable); ``first``: the design at the betas of gates (a) and (b), the
-    first that gate (c) judged (the same as ``design`` when it passed at once).
+    first that gate (c) judged (the same as ``design`` when it passed at once);
+    ``calibration``: the criterion's calibration controls, run beside the first Monte Carlo.
     """
 
     design: SuspensionController
     steps: tuple[MonteCarloStep, ...]
     first: SuspensionController | None = None
+    calibration: tuple[ControlResult, ...] = ()
 
     @property
     def passed(self) -> bool:
@@ -190,10 +213,69 @@ def controller_fmus(fixed_fmus: Path, design_path: Path, folder: Path) -> Path:
     return folder
 
 
-def monte_carlo(design: SuspensionController, fixed_fmus: str | Path, work_dir: str | Path,
-                settings: MonteCarloSettings = MonteCarloSettings(), parameters: Mapping[str, Any] | None = None,
-                client: Any = None, progress: bool | None = None, label: str = "design") -> CampaignTable:
-    """Gate (c)'s Monte Carlo of one design (FMUs other than the controller from ``fixed_fmus``).
+def prepare_campaign(design: DesignFile, fixed_fmus: str | Path, work_dir: str | Path, settings: MonteCarloSettings,
+                     parameters: Mapping[str, Any] | None, label: str) -> tuple[CampaignSpec, CampaignFmus]:
+    """Gate (c)'s campaign of one design: its design file (``<label>.json``), its FMUs
+    (``<label>/``, the controller built with it) and its spec (``<label>.toml``, which
+    ``sprayboom campaign`` runs again, row for row) in ``work_dir``."""
+    work = Path(work_dir)
+    work.mkdir(parents=True, exist_ok=True)
+    design_path = write_design_file(work / f"{label}.json", design)
+    folder = controller_fmus(Path(fixed_fmus), design_path, work / label)
+    spec = settings.spec(design_path, parameters)
+    write_campaign_spec(spec, design_path.with_suffix(".toml"))  # MonteCarloStep.spec_file
+    return spec, read_campaign_fmus(folder, design_path)
+
+
+def _raise_on_errors(table: CampaignTable, what: str) -> None:
+    if table.failed_count:
+        first = next(r for r in table.rows if r["error"])
+        raise StudyError(f"gate (c), {what}: {table.failed_count} of {len(table.rows)} Monte Carlo samples could not "
+                         f"run; sample {first['sample']}: {first['error']}")
+
+
+def _raised(ident: Identification, settings: DesignSettings, betas: tuple[float, ...], step: float
+            ) -> SuspensionController:
+    """The design at both betas raised by ``step`` that passes gates (a) and (b) again."""
+    raised = tuple(b * step for b in betas)
+    stepped = design_controller(ident, replace(settings, beta=raised))
+    # a fixed beta is reported by gates (a) and (b), not iterated: it must pass them too
+    while not all(stepped.channel(n).iteration.rows[0].accepted for n in CHANNELS):
+        if max(raised) > BETA_MAX:  # the beta iteration's own bound: a search upwards must end too
+            raise StudyError(f"gate (c): no beta up to {BETA_MAX:g} passes gates (a) and (b) again "
+                             f"(last tried {raised[0]:.3g} / {raised[1]:.3g})")
+        raised = tuple(b * step for b in raised)
+        stepped = design_controller(ident, replace(settings, beta=raised))
+    return stepped
+
+
+def _same_samples(specs: Sequence[CampaignSpec]) -> bool:
+    plans = [[(s.track, s.speed_m_s, tuple(sorted(s.values.items())), s.seed) for s in sample_plan(spec)]
+             for spec in specs]
+    return all(p == plans[0] for p in plans) and len({(s.duration_s, s.step_s) for s in specs}) == 1
+
+
+def gate_c(candidates: Mapping[str, tuple[Identification, SuspensionController]], fixed_fmus: str | Path,
+           work_dir: str | Path, settings: DesignSettings = DesignSettings(),
+           monte: MonteCarloSettings = MonteCarloSettings(), client: Any = None, progress: bool | None = None,
+           note: Callable[[str], None] | None = None, labels: Mapping[str, str] | None = None
+           ) -> dict[str, Acceptance]:
+    """Gate (c) for every variant: the design that passes gates (a), (b) and (c) (module docstring).
+
+    Parameters
+    ----------
+    candidates : variant key -> (its identification, its design at the betas of gates (a) and
+        (b), :func:`controller.design.design_controller`); the calibration's gain-margin control
+        uses the variant ``"without_compensation"``
+    fixed_fmus : folder with ``fmi2/`` FMUs of the plant, track and tractor
+    work_dir : folder for each variant's Monte Carlo designs, FMUs and specs (``<key>/gate_c/``)
+        and the calibration's (``calibration/``)
+    settings : the design settings the candidates were made with (beta None)
+    monte : gate (c)'s settings
+    client : a dask Client (None: a local cluster for the runs)
+    progress : the runs' progress bar (None: only on a terminal)
+    note : hears what is being done
+    labels : variant key -> its name in words
 
     Raises
     ------
@@ -201,68 +283,93 @@ def monte_carlo(design: SuspensionController, fixed_fmus: str | Path, work_dir: 
         A sample could not run at all (an FMU refused a value of the box): the box, not the
         design, is wrong.
     """
+    if settings.beta is not None:
+        raise StudyError("gate (c) iterates beta: give DesignSettings with beta = None")
+    say = note or (lambda text: None)
+    labels = labels or {key: key for key in candidates}
     work = Path(work_dir)
-    work.mkdir(parents=True, exist_ok=True)
-    design_path = write_design_file(work / f"{label}.json", design.design_file)
-    folder = controller_fmus(Path(fixed_fmus), design_path, work / label)
-    spec = settings.spec(design_path, parameters)
-    write_campaign_spec(spec, design_path.with_suffix(".toml"))  # MonteCarloStep.spec_file
-    table = run_campaign(spec, client, workers=settings.workers, progress=progress,
-                         fmus=read_campaign_fmus(folder, design_path))
-    if table.failed_count:
-        first = next(r for r in table.rows if r["error"])
-        raise StudyError(f"gate (c): {table.failed_count} of {len(table.rows)} Monte Carlo samples could not run; "
-                         f"sample {first['sample']}: {first['error']}")
-    return table
+    designs = {key: design for key, (_, design) in candidates.items()}
+    prepared = {key: prepare_campaign(d.design_file, fixed_fmus, work / key / "gate_c", monte,
+                                      candidates[key][0].plant_parameters, "gate_c_step_0")
+                for key, d in designs.items()}
+    shared = _same_samples([spec for spec, _ in prepared.values()])
+    first_key = next(iter(prepared))
+    say(f"gate (c): {monte.samples} runs of {monte.duration_s:g} s with the controller off"
+        + ("" if shared else " per variant"))
+    off_runs = {key: run_off_runs(spec, fmus, client, workers=monte.workers, progress=progress)
+                for key, (spec, fmus) in (prepared.items() if not shared else [(first_key, prepared[first_key])])}
+    off_of = {key: off_runs[key if key in off_runs else first_key] for key in prepared}
+
+    controls = []
+    if monte.calibrate:
+        margin = loop_gain_margin([designs["without_compensation"].channel(n).synthesis.margins for n in CHANNELS]) \
+            if "without_compensation" in designs else math.inf
+        controls = control_designs({k: d.design_file for k, d in designs.items()}, margin, monte.seed,
+                                   monte.samples, labels)
+    control_runs = [prepare_campaign(c.design, fixed_fmus, work / "calibration", monte,
+                                     candidates[first_key][0].plant_parameters, f"control_{i}")
+                    for i, c in enumerate(controls)]
+
+    steps: dict[str, list[MonteCarloStep]] = {key: [] for key in designs}
+    active = dict(prepared)
+    calibration: list[ControlResult] = []
+    for k in range(monte.max_steps + 1):
+        keys = list(active)
+        runs = [CampaignRun(spec, fmus, off_runs=off_of[key], early_stop=monte.early_stop)
+                for key, (spec, fmus) in active.items()]
+        if k == 0:
+            runs += [CampaignRun(spec, fmus, c.samples, off_of[first_key], monte.early_stop)
+                     for c, (spec, fmus) in zip(controls, control_runs)]
+        say(f"gate (c): Monte Carlo {k + 1}, " + ", ".join(
+            f"{labels[key]} at beta {designs[key].translation.iteration.beta:.3g} / "
+            f"{designs[key].rotation.iteration.beta:.3g}" for key in keys)
+            + (f", and {len(controls)} calibration controls" if k == 0 and controls else ""))
+        tables = run_campaigns(runs, client, workers=monte.workers, progress=progress)
+        for key, table in zip(keys, tables):
+            _raise_on_errors(table, labels[key])
+            betas = tuple(designs[key].channel(n).iteration.beta for n in CHANNELS)
+            steps[key].append(MonteCarloStep(betas, table))
+        if k == 0:
+            plan = {s.index: s.track for s in sample_plan(prepared[first_key][0])}
+            calibration = [off_control(off_of[first_key], plan)]
+            calibration += [judge_control(c, t.rows) for c, t in zip(controls, tables[len(keys):])]
+        active = {}
+        for key in keys:
+            if steps[key][-1].passed or k == monte.max_steps:
+                continue
+            ident = candidates[key][0]
+            designs[key] = _raised(ident, settings, steps[key][-1].betas, monte.beta_step)
+            active[key] = prepare_campaign(designs[key].design_file, fixed_fmus, work / key / "gate_c", monte,
+                                           ident.plant_parameters, f"gate_c_step_{k + 1}")
+        if not active:
+            break
+    return {key: Acceptance(designs[key], tuple(steps[key]), candidates[key][1], tuple(calibration))
+            for key in candidates}
 
 
 def accept_design(ident: Identification, fixed_fmus: str | Path, work_dir: str | Path,
                   settings: DesignSettings = DesignSettings(), monte: MonteCarloSettings = MonteCarloSettings(),
                   client: Any = None, progress: bool | None = None,
-                  note: Callable[[str], None] | None = None) -> Acceptance:
-    """The design that passes gates (a), (b) and (c) (module docstring).
-
-    Parameters
-    ----------
-    ident : the identification (with its friction compensation, if it was identified with one)
-    fixed_fmus : folder with ``fmi2/`` FMUs of the plant, track and tractor
-    work_dir : folder for the Monte Carlo's designs and FMUs
-    settings : design settings; their ``beta`` must be None (the iteration sets it)
-    monte : gate (c)'s settings
-    client : a dask Client (None: a local cluster per Monte Carlo)
-    progress : the Monte Carlo's progress bar (None: only on a terminal)
-    note : hears what is being done (the beta iteration's designs, each Monte Carlo)
-    """
+                  note: Callable[[str], None] | None = None, key: str = "without_compensation") -> Acceptance:
+    """The design of one identification that passes gates (a), (b) and (c): its beta iteration
+    (:func:`controller.design.design_controller`), then :func:`gate_c` on it alone."""
     if settings.beta is not None:
         raise StudyError("accept_design iterates beta: give DesignSettings with beta = None")
-    say = note or (lambda text: None)
-    design = first = design_controller(ident, settings, say)
-    steps: list[MonteCarloStep] = []
-    for k in range(monte.max_steps + 1):
-        betas = tuple(design.channel(name).iteration.beta for name in CHANNELS)
-        say(f"gate (c): Monte Carlo {k + 1} of {monte.samples} samples at beta {betas[0]:.3g} / {betas[1]:.3g}")
-        table = monte_carlo(design, fixed_fmus, work_dir, monte, ident.plant_parameters, client, progress,
-                            label=f"gate_c_step_{k}")
-        steps.append(MonteCarloStep(betas, table))
-        if steps[-1].passed or k == monte.max_steps:
-            break
-        raised = tuple(b * monte.beta_step for b in betas)
-        stepped = design_controller(ident, replace(settings, beta=raised))
-        # a fixed beta is reported by gates (a) and (b), not iterated: it must pass them too
-        while not all(stepped.channel(n).iteration.rows[0].accepted for n in CHANNELS):
-            if max(raised) > BETA_MAX:  # the beta iteration's own bound: a search upwards must end too
-                raise StudyError(f"gate (c): no beta up to {BETA_MAX:g} passes gates (a) and (b) again "
-                                 f"(last tried {raised[0]:.3g} / {raised[1]:.3g})")
-            raised = tuple(b * monte.beta_step for b in raised)
-            stepped = design_controller(ident, replace(settings, beta=raised))
-        design = stepped
-    return Acceptance(design, tuple(steps), first)
+    first = design_controller(ident, settings, note)
+    return gate_c({key: (ident, first)}, fixed_fmus, work_dir, settings, monte, client, progress, note)[key]
 
 
 def quantile_summary(step: MonteCarloStep) -> dict[str, Any]:
     """JSON-ready numbers of one Monte Carlo."""
     return {"betas": list(step.betas), "samples": len(step.table.rows), "stable": step.table.stable_count,
-            "unstable_without_control": step.unstable_without_control,
+            "unstable_without_control": step.unstable_without_control, "stopped_early": step.stopped_early,
             **step.table.quantiles(), "wall_s": step.table.wall_s,
             "unstable": [{"sample": r["sample"], "track": r["track"], "reason": r["stability_reason"]}
                          for r in step.unstable]}
+
+
+def calibration_summary(controls: Sequence[ControlResult]) -> list[dict[str, Any]]:
+    """JSON-ready calibration controls."""
+    return [{"control": c.name, "kind": c.kind, "expected": c.expected, "samples": c.samples, "flagged": c.flagged,
+             "passed": c.passed, "note": c.note,
+             "flagged_samples": [r["sample"] for r in c.rows if not r["stable"] or r["error"]]} for c in controls]

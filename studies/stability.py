@@ -41,6 +41,8 @@ from common.errors import StudyError
 
 SIDES = ("left", "right")
 
+#: The length of gate (c)'s runs [s] (the decision of 2026-12-21).
+GATE_C_RUN_S = 600.0
 #: Seconds at the start of a run that the figures (tip RMS, reductions, the dose) leave out.
 SETTLE_S = 5.0
 
