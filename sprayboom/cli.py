@@ -322,10 +322,10 @@ def _version() -> str:
 
 
 def _campaign_help() -> str:
-    from studies import campaign
+    from studies import campaign_spec
 
-    doc = campaign.__doc__
-    return doc[doc.index("The spec (TOML)"):doc.index("Seeds\n")].strip()
+    doc = campaign_spec.__doc__
+    return doc[doc.index("The spec (TOML)"):].strip()
 
 
 def parser() -> argparse.ArgumentParser:

@@ -311,7 +311,10 @@ def run_sample(root: "str | Path | SampleFiles", sample: Sample, duration_s: flo
     row = blank_row(sample)
     try:
         off = off if off is not None else run_off(root, sample, duration_s, step_s)
-        row.update(run_on(root, sample, off, duration_s, step_s, early_stop))
+        if off.error:  # the sample's own failure, as the off run met it
+            row["error"] = off.error
+        else:
+            row.update(run_on(root, sample, off, duration_s, step_s, early_stop))
     except Exception as exc:  # any failure is this sample's, never the campaign's
         row["error"] = error_text(exc)
     row["wall_s"] = time.perf_counter() - began

@@ -2,8 +2,9 @@
 scheduler and worker; a worker killed mid-run; refused parameters; spec errors; Ctrl-C and
 --resume; the report files.
 
-Runs are short (8 s, 3 s of them judged after settling) to keep the module quick: the figures
-of such short runs are not meant as results, only compared between ways of running them.
+Runs are short (40 s: 10 s of settling and one 30 s window for the stability criterion, the
+shortest it judges) to keep the module quick: the figures of such short runs are not meant as
+results, only compared between ways of running them.
 """
 
 from __future__ import annotations
@@ -27,8 +28,9 @@ from cosim.parallel import run_parallel
 from models.tracks import ROUGH, generate_track, write_profile_csv
 from reporting.campaign import campaign_figure, write_campaign
 from sprayboom.cli import main
-from studies.campaign import (CSV_NAME, CampaignFileError, CampaignSpec, CampaignSpecError, check_variables,
-                              read_campaign_fmus, read_campaign_spec, read_rows_csv, run_campaign, sample_plan,
+from studies.campaign import (CSV_NAME, CampaignFileError, CampaignRun, CampaignSpec, CampaignSpecError,
+                              build_campaign_fmus, check_variables, read_campaign_fmus, read_campaign_spec,
+                              read_rows_csv, run_campaign, run_campaigns, run_off_runs, sample_plan,
                               write_campaign_spec)
 
 DASK = Path(sys.executable).with_name("dask")
@@ -57,7 +59,7 @@ def profile_csv(tmp_path_factory):
 @pytest.fixture(scope="module")
 def spec6(profile_csv):
     """Six samples over every kind of track, two ranges (speed one of them) and a cycled value."""
-    return CampaignSpec(samples=6, seed=12, duration_s=20.0, tracks=("rough", "smooth", "ISO-C", str(profile_csv)),
+    return CampaignSpec(samples=6, seed=12, duration_s=40.0, tracks=("rough", "smooth", "ISO-C", str(profile_csv)),
                         ranges={"BoomPlant.F_coulomb": [100.0, 400.0], "speed": [1.0, 3.0]},
                         values={"BoomController.u_max": [0.1, 0.12]})
 
@@ -102,10 +104,18 @@ def test_serial_rows(serial, spec6):
 def test_local_cluster_equals_serial(serial, spec6, fmus, client, profile_csv):
     table = run_campaign(spec6, client, fmus=fmus)
     assert same_rows(table.rows, serial.rows)
-    # both workers ran samples, each with the FMUs and the profile written into its own scratch folder
-    shipped = FileSet.of({**fmus.files, "profiles/3-field.csv": profile_csv.read_bytes()}, unpack=fmus.files)
-    sets = client.run(lambda dask_worker: os.listdir(Path(dask_worker.local_directory) / CACHE_FOLDER))
-    assert len(sets) == 2 and all(shipped.digest in s for s in sets.values())
+    # both workers ran samples, each with the FMUs (extracted, by content) and the profile written
+    # into its own scratch folder once
+    def contents(dask_worker):
+        cache = Path(dask_worker.local_directory) / CACHE_FOLDER
+        return {d: sorted(str(p.relative_to(cache / d)) for p in (cache / d).glob("*/*")) for d in os.listdir(cache)}
+
+    sets = client.run(contents)
+    assert len(sets) == 2 and len({tuple(s) for s in sets.values()}) == 1
+    (listing,) = next(iter(sets.values())).values()
+    assert "c0/profiles" in listing
+    assert sorted(p.split("/")[1].rsplit("-", 1)[0] for p in listing if p.startswith("fmus/")) == \
+        ["BoomController", "BoomPlant", "Track", "Tractor"]
 
 
 def _square_or_die(marker: str, x: int) -> int:
@@ -146,7 +156,7 @@ def test_run_parallel_raises_the_first_error(client):
 @pytest.mark.slow
 def test_worker_killed_mid_campaign(serial, spec6, fmus, client, tmp_path):
     """SIGKILL a worker that is running a sample once the first row is in; all rows still come."""
-    spec = replace(spec6, duration_s=40.0)
+    spec = replace(spec6, duration_s=60.0)
     reference = run_campaign(spec, workers=1, fmus=fmus)
     pids = client.run(os.getpid)
     killed = {}
@@ -175,7 +185,7 @@ def test_worker_killed_mid_campaign(serial, spec6, fmus, client, tmp_path):
 
 
 def test_refused_parameter_gives_an_error_row(fmus, tmp_path):
-    spec = CampaignSpec(samples=3, seed=1, duration_s=20.0, values={"BoomPlant.F_coulomb": [300.0, -5.0]})
+    spec = CampaignSpec(samples=3, seed=1, duration_s=40.0, values={"BoomPlant.F_coulomb": [300.0, -5.0]})
     table = run_campaign(spec, workers=1, fmus=fmus, out_dir=tmp_path)
     good, bad, again = table.rows
     assert good["error"] == again["error"] == "" and good["reduction"] > 0
@@ -230,37 +240,37 @@ def test_real_scheduler_and_worker_through_the_cli(serial, spec6, tmp_path, caps
 
 
 @pytest.mark.parametrize("text, key", [
-    ("[campaign]\nseed = 1\nduration = 20", "campaign.samples"),
-    ("[campaign]\nsamples = 0\nseed = 1\nduration = 20", "campaign.samples"),
-    ("[campaign]\nsamples = 2.5\nseed = 1\nduration = 20", "campaign.samples"),
-    ("[campaign]\nsamples = 2\nseed = -1\nduration = 20", "campaign.seed"),
-    ("[campaign]\nsamples = 2\nseed = 1\nduration = 19", "campaign.duration"),
-    ("[campaign]\nsamples = 2\nseed = 1\nduration = 20.0005", "campaign.duration"),
-    ("[campaign]\nsamples = 2\nseed = 1\nduration = 20\nstep = 0", "campaign.step"),
-    ("[campaign]\nsamples = 2\nseed = 1\nduration = 20\nsampling = \"sobol\"", "campaign.sampling"),
-    ("[campaign]\nsamples = 2\nseed = 1\nduration = 20\nstpe = 1e-3", "campaign.stpe"),
-    ("[campaign]\nsamples = 2\nseed = 1\nduration = 20\ndesign = \"missing.json\"", "campaign.design"),
-    ("[campaign]\nsamples = 2\nseed = 1\nduration = 20\ntracks = []", "campaign.tracks"),
-    ("[campaign]\nsamples = 2\nseed = 1\nduration = 20\ntracks = [\"rough\", \"bumpy\"]", "campaign.tracks[1]"),
-    ("[campaign]\nsamples = 2\nseed = 1\nduration = 20\ntracks = [\"ISO-C\", \"missing.csv\"]", "campaign.tracks[1]"),
-    ("[campaign]\nsamples = 2\nseed = 1\nduration = 20\n[range]\nspeed = [1, 2]", "range"),
-    ("[campaign]\nsamples = 2\nseed = 1\nduration = 20\n[ranges]\nspeed = [2, 1]", "ranges.speed"),
-    ("[campaign]\nsamples = 2\nseed = 1\nduration = 20\n[ranges]\nspeed = [0, 1]", "ranges.speed"),
-    ("[campaign]\nsamples = 2\nseed = 1\nduration = 20\n[ranges]\n\"BoomPlant.F_coulomb\" = [1]",
+    ("[campaign]\nseed = 1\nduration = 40", "campaign.samples"),
+    ("[campaign]\nsamples = 0\nseed = 1\nduration = 40", "campaign.samples"),
+    ("[campaign]\nsamples = 2.5\nseed = 1\nduration = 40", "campaign.samples"),
+    ("[campaign]\nsamples = 2\nseed = -1\nduration = 40", "campaign.seed"),
+    ("[campaign]\nsamples = 2\nseed = 1\nduration = 39", "campaign.duration"),
+    ("[campaign]\nsamples = 2\nseed = 1\nduration = 40.0005", "campaign.duration"),
+    ("[campaign]\nsamples = 2\nseed = 1\nduration = 40\nstep = 0", "campaign.step"),
+    ("[campaign]\nsamples = 2\nseed = 1\nduration = 40\nsampling = \"sobol\"", "campaign.sampling"),
+    ("[campaign]\nsamples = 2\nseed = 1\nduration = 40\nstpe = 1e-3", "campaign.stpe"),
+    ("[campaign]\nsamples = 2\nseed = 1\nduration = 40\ndesign = \"missing.json\"", "campaign.design"),
+    ("[campaign]\nsamples = 2\nseed = 1\nduration = 40\ntracks = []", "campaign.tracks"),
+    ("[campaign]\nsamples = 2\nseed = 1\nduration = 40\ntracks = [\"rough\", \"bumpy\"]", "campaign.tracks[1]"),
+    ("[campaign]\nsamples = 2\nseed = 1\nduration = 40\ntracks = [\"ISO-C\", \"missing.csv\"]", "campaign.tracks[1]"),
+    ("[campaign]\nsamples = 2\nseed = 1\nduration = 40\n[range]\nspeed = [1, 2]", "range"),
+    ("[campaign]\nsamples = 2\nseed = 1\nduration = 40\n[ranges]\nspeed = [2, 1]", "ranges.speed"),
+    ("[campaign]\nsamples = 2\nseed = 1\nduration = 40\n[ranges]\nspeed = [0, 1]", "ranges.speed"),
+    ("[campaign]\nsamples = 2\nseed = 1\nduration = 40\n[ranges]\n\"BoomPlant.F_coulomb\" = [1]",
      'ranges."BoomPlant.F_coulomb"'),
-    ("[campaign]\nsamples = 2\nseed = 1\nduration = 20\n[ranges]\nBoomPlant.F_coulomb = [1, \"2\"]",
+    ("[campaign]\nsamples = 2\nseed = 1\nduration = 40\n[ranges]\nBoomPlant.F_coulomb = [1, \"2\"]",
      'ranges."BoomPlant.F_coulomb"'),
-    ("[campaign]\nsamples = 2\nseed = 1\nduration = 20\n[ranges]\n\"Boom.F_coulomb\" = [1, 2]",
+    ("[campaign]\nsamples = 2\nseed = 1\nduration = 40\n[ranges]\n\"Boom.F_coulomb\" = [1, 2]",
      'ranges."Boom.F_coulomb"'),
-    ("[campaign]\nsamples = 2\nseed = 1\nduration = 20\n[ranges]\nF_coulomb = [1, 2]", "ranges.F_coulomb"),
-    ("[campaign]\nsamples = 2\nseed = 1\nduration = 20\n[values]\n\"Track.speed\" = [1, 2]", 'values."Track.speed"'),
-    ("[campaign]\nsamples = 2\nseed = 1\nduration = 20\n[values]\n\"BoomController.enabled\" = [true]",
+    ("[campaign]\nsamples = 2\nseed = 1\nduration = 40\n[ranges]\nF_coulomb = [1, 2]", "ranges.F_coulomb"),
+    ("[campaign]\nsamples = 2\nseed = 1\nduration = 40\n[values]\n\"Track.speed\" = [1, 2]", 'values."Track.speed"'),
+    ("[campaign]\nsamples = 2\nseed = 1\nduration = 40\n[values]\n\"BoomController.enabled\" = [true]",
      'values."BoomController.enabled"'),
-    ("[campaign]\nsamples = 2\nseed = 1\nduration = 20\n[values]\n\"BoomPlant.F_coulomb\" = []",
+    ("[campaign]\nsamples = 2\nseed = 1\nduration = 40\n[values]\n\"BoomPlant.F_coulomb\" = []",
      'values."BoomPlant.F_coulomb"'),
-    ("[campaign]\nsamples = 2\nseed = 1\nduration = 20\n[ranges]\nspeed = [1, 2]\n[values]\nspeed = [1]",
+    ("[campaign]\nsamples = 2\nseed = 1\nduration = 40\n[ranges]\nspeed = [1, 2]\n[values]\nspeed = [1]",
      "values.speed"),
-    ("[campaign]\nsamples = 2\nseed = 1\nduration = 20\nsamples = 3", "(file)"),
+    ("[campaign]\nsamples = 2\nseed = 1\nduration = 40\nsamples = 3", "(file)"),
 ])
 def test_spec_errors_name_the_file_and_key(tmp_path, text, key):
     path = tmp_path / "spec.toml"
@@ -280,7 +290,7 @@ def test_spec_errors_name_the_file_and_key(tmp_path, text, key):
     ("values", "BoomPlant.F_coulomb", ["heavy"], "is not a valid Float64 value"),
 ])
 def test_variables_are_checked_against_the_fmus(fmus, kind, name, items, message):
-    spec = CampaignSpec(samples=2, seed=1, duration_s=20.0, **{kind: {name: items}})
+    spec = CampaignSpec(samples=2, seed=1, duration_s=40.0, **{kind: {name: items}})
     with pytest.raises(CampaignSpecError, match=message) as info:
         check_variables(spec, fmus.variables)
     assert info.value.key == f'{kind}."{name}"'
@@ -288,7 +298,7 @@ def test_variables_are_checked_against_the_fmus(fmus, kind, name, items, message
 
 def test_cli_spec_error_is_one_line(tmp_path, capsys):
     path = tmp_path / "spec.toml"
-    path.write_text("[campaign]\nsamples = 2\nseed = 1\nduration = 20\n[ranges]\n\"BoomPlant.F_colomb\" = [1, 2]\n")
+    path.write_text("[campaign]\nsamples = 2\nseed = 1\nduration = 40\n[ranges]\n\"BoomPlant.F_colomb\" = [1, 2]\n")
     assert main(["campaign", str(path), "--out", str(tmp_path / "out"), "--workers", "1"]) == 1
     err = capsys.readouterr().err.strip()
     assert err.count("\n") == 0
@@ -306,7 +316,7 @@ def test_cli_spec_error_is_one_line(tmp_path, capsys):
 
 def test_example_spec_reads():
     spec = read_campaign_spec(Path(__file__).resolve().parents[1] / "examples" / "campaign.toml")
-    assert spec.samples == 8 and spec.duration_s == 20.0 and spec.sampling == "lhs"
+    assert spec.samples == 8 and spec.duration_s == 40.0 and spec.sampling == "lhs"
 
 
 @pytest.mark.parametrize("design_below", (True, False))
@@ -331,7 +341,7 @@ def test_a_written_spec_reads_back_to_the_same_samples(spec6, tmp_path, design_b
 
 
 def test_latin_hypercube_and_cycling():
-    spec = CampaignSpec(samples=10, seed=3, duration_s=20.0, tracks=("rough", "ISO-B", "ISO-D"),
+    spec = CampaignSpec(samples=10, seed=3, duration_s=40.0, tracks=("rough", "ISO-B", "ISO-D"),
                         ranges={"BoomPlant.F_coulomb": [100.0, 400.0], "speed": [1.0, 3.0]},
                         values={"BoomController.u_max": [0.1, 0.11, 0.12]})
     plan = sample_plan(spec)
@@ -356,7 +366,7 @@ def test_default_speeds_and_track_seeds(spec6):
 
 
 def test_resume_extends_a_uniform_campaign(fmus, tmp_path):
-    spec = CampaignSpec(samples=4, seed=5, duration_s=20.0, sampling="uniform", tracks=("rough", "ISO-B"),
+    spec = CampaignSpec(samples=4, seed=5, duration_s=40.0, sampling="uniform", tracks=("rough", "ISO-B"),
                         ranges={"BoomPlant.F_coulomb": [150.0, 300.0]})
     first = run_campaign(spec, workers=1, fmus=fmus, out_dir=tmp_path)
     more = run_campaign(replace(spec, samples=6), workers=1, fmus=fmus, out_dir=tmp_path, resume=True)
@@ -376,7 +386,7 @@ def test_resume_extends_a_uniform_campaign(fmus, tmp_path):
 
 @pytest.mark.slow
 def test_ctrl_c_leaves_a_valid_partial_csv_and_resume_finishes(spec6, tmp_path, capsys):
-    spec = replace(spec6, samples=10, duration_s=30.0)
+    spec = replace(spec6, samples=10, duration_s=40.0)
     path = _spec_toml(spec, tmp_path / "spec.toml")
     out = tmp_path / "out"
     process = subprocess.Popen([sys.executable, "-m", "sprayboom.cli", "campaign", str(path), "--out", str(out),
@@ -436,3 +446,48 @@ def test_an_extracted_fmu_runs_in_place(fmu_dir, tmp_path):
     assert all(np.array_equal(extracted[c], archived[c]) for c in archived.dtype.names)
     assert (root / "fmi2" / "BoomPlant.fmu" / "modelDescription.xml").is_file()  # left for the next run
     assert FileSet.of(files, unpack=files).materialize(tmp_path) == root
+
+
+@pytest.fixture(scope="module")
+def loud(tmp_path_factory):
+    """The shipped controller with its output scaled by twice its gain margin (its provenance's)."""
+    from fmubuild.design_file import read_design_file, write_design_file
+    from studies.calibration import scaled_design
+
+    shipped = read_design_file(Path(__file__).resolve().parents[1] / "fmu_src" / "BoomController" /
+                               "default_design.json")
+    margin = min(shipped.provenance[c]["gain_margin"] for c in ("translation", "rotation"))
+    path = write_design_file(tmp_path_factory.mktemp("loud") / "loud.json",
+                             scaled_design(shipped, 2.0 * margin, "a test"))
+    return path, build_campaign_fmus(path)
+
+
+def test_controller_off_runs_serve_every_design_and_equal_the_samples_own(spec6, fmus, loud, client):
+    """One off run per sample, computed once, gives every campaign over the samples the rows it
+    would have made itself; several campaigns run as one stream give each its own table."""
+    spec = replace(spec6, samples=3)
+    own = run_campaign(spec, workers=1, fmus=fmus)  # each sample runs its off run itself
+    off = run_off_runs(spec, fmus, client)
+    assert sorted(off) == [0, 1, 2] and all(not o.error and o.reference.windows == 1 for o in off.values())
+    shared = run_campaign(spec, client, fmus=fmus, off_runs=off)
+    assert same_rows(shared.rows, own.rows)
+    loud_path, loud_fmus = loud
+    loud_spec = replace(spec, design=str(loud_path))
+    both = run_campaigns([CampaignRun(spec, fmus, off_runs=off), CampaignRun(loud_spec, loud_fmus, [1, 2], off)],
+                         client)
+    assert same_rows(both[0].rows, own.rows)
+    assert [r["sample"] for r in both[1].rows] == [1, 2]
+    alone = run_campaign(loud_spec, workers=1, fmus=loud_fmus)
+    assert same_rows(both[1].rows, alone.rows[1:])
+
+
+def test_an_unstable_run_stops_early_with_the_full_runs_verdict(spec6, loud):
+    loud_path, loud_fmus = loud
+    spec = replace(spec6, samples=2, duration_s=60.0, design=str(loud_path))
+    early = run_campaign(spec, workers=1, fmus=loud_fmus)
+    full = run_campaign(spec, workers=1, fmus=loud_fmus, early_stop=False)
+    for e, f in zip(early.rows, full.rows):
+        assert not e["stable"] and not f["stable"] and e["error"] == f["error"] == ""
+        assert e["judged_s"] < 60.0 and f["judged_s"] == 60.0
+        assert e["judged_s"] % 5.0 == pytest.approx(0.0, abs=1e-9)  # it stops at a chunk of the monitor
+        assert e["tip_rms_off_left"] > 0 and math.isfinite(e["reduction"])  # figures over the seconds it ran

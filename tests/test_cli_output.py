@@ -100,7 +100,7 @@ def test_run_refuses_a_run_length_before_anything_starts(tmp_path, capsys, optio
     with pytest.raises(SystemExit) as exit_:
         main(["run", "--out", str(out), option, "-1"])
     assert exit_.value.code == 2 and time.perf_counter() - began < 5.0
-    assert f"{option} -1: must be a finite number at least 20 s" in capsys.readouterr().err
+    assert f"{option} -1: must be a finite number at least 40 s" in capsys.readouterr().err
     assert not out.exists()  # nothing was built
 
 

@@ -20,14 +20,14 @@ from studies.campaign import read_campaign_spec
 pytestmark = pytest.mark.slow
 
 
-QUICK_MONTE_CARLO = MonteCarloSettings(samples=4, duration_s=20.0, max_steps=1)
+QUICK_MONTE_CARLO = MonteCarloSettings(samples=4, duration_s=40.0, max_steps=1)
 
 
 @pytest.fixture(scope="module")
 def job(tmp_path_factory, quick_settings):
     out = tmp_path_factory.mktemp("run")
     stages = io.StringIO()  # piped: one line per stage
-    summary = run_main_job(out, identification=quick_settings, duration_s=20.0, variants=False,
+    summary = run_main_job(out, identification=quick_settings, duration_s=40.0, variants=False,
                            monte_carlo=QUICK_MONTE_CARLO, progress=Progress(stream=stages), workers=2)
     (out / "stages.txt").write_text(stages.getvalue())
     return out, summary
@@ -36,10 +36,12 @@ def job(tmp_path_factory, quick_settings):
 def test_each_stage_says_what_it_did_in_one_line(job):
     out, _ = job
     lines = (out / "stages.txt").read_text().splitlines()
-    assert [line.split("]")[0] + "]" for line in lines] == ["[build]", "[identify]", "[design]", "[design]",
+    assert [line.split("]")[0] + "]" for line in lines] == ["[build]", "[identify]", "[design]", "[gate (c)]",
                                                             "[validate]", "[report]"], lines
     assert all(re.search(r" \(\d+\.\d s\)$", line) for line in lines), lines
-    assert "without friction compensation: beta" in lines[2] and "Monte Carlo" in lines[2]
+    assert "without friction compensation: beta" in lines[2] and "after gates (a), (b)" in lines[2]
+    assert "Monte Carlo" in lines[3] and "calibration: " in lines[3]
+    assert "inverted: the box's smallest" in lines[1]
 
 
 def test_main_job_writes_everything(job):
@@ -106,6 +108,29 @@ def test_every_gate_is_reported_and_the_controllers_are_stable(job):
     assert summary["isolation_bound"]["both_tips"] > 1.0
 
 
+def test_the_criterion_and_its_calibration_are_reported(job):
+    """acceptance.md states the criterion and the run length and tables the calibration controls;
+    at 4 samples the full-dead-band control (samples 33 and 14) does not apply."""
+    out, summary = job
+    text = (out / "acceptance.md").read_text()
+    assert "30 s windows after 10 s of settling" in text and "A 40 s run has 1 window" in text
+    assert "## Calibration of the stability criterion" in text
+    for key in ("without_compensation", "with_compensation"):
+        controls = summary["variants"][key]["acceptance"]["calibration"]
+        assert [c["kind"] for c in controls] == ["negative", "negative", "negative", "positive"]
+        assert controls[0]["control"] == "controller-off runs judged as controller-on runs"
+        assert all(c["samples"] == QUICK_MONTE_CARLO.samples for c in controls)
+        for c in controls:
+            assert c["passed"] == (c["flagged"] == 0 if c["kind"] == "negative" else c["flagged"] >= 0.9 * c["samples"])
+            assert f"| {c['kind']} | {c['control']}" in text
+    # the calibration's designs and specs are kept beside the variants'
+    specs = sorted((out / "variants" / "calibration").glob("control_*.toml"))
+    assert len(specs) == 3 and all(read_campaign_spec(p).samples == QUICK_MONTE_CARLO.samples for p in specs)
+    targets = summary["variants"][summary["shipped"]]["targets"]
+    assert targets["rough_reduction"]["target"] == 3.7 and targets["monte_carlo_p50"]["target"] == 2.0
+    assert "## Targets of the gate-(c) issue" in (out / "summary.md").read_text()
+
+
 def test_tradeoff_command_refuses_bad_betas(capsys):
     from sprayboom.cli import main
 
@@ -122,7 +147,7 @@ def test_tradeoff_reports_the_check_and_the_plant_for_each_beta(tmp_path, quick_
     from studies.tradeoff import beta_tradeoff
 
     notes = []  # what the tradeoff stage shows on a terminal, from its first second on
-    rows = beta_tradeoff(tmp_path, betas=(20.0,), identification=quick_settings, duration_s=20.0, variants=False,
+    rows = beta_tradeoff(tmp_path, betas=(20.0,), identification=quick_settings, duration_s=40.0, variants=False,
                          note=notes.append)
     order = ["identifying the plant", "beta iteration: designing", "beta iteration: validating on the nonlinear plant",
              "beta 20: designing", "beta 20: validating on the nonlinear plant"]
@@ -138,7 +163,7 @@ def test_tradeoff_reports_the_check_and_the_plant_for_each_beta(tmp_path, quick_
     assert "crossed" not in iterated.verdict and fixed.verdict == ("far_below", "far_below")
     assert fixed.reduction_both_tips < iterated.reduction_both_tips
     assert all(r.stable_everywhere for r in rows)
-    write_tradeoff(rows, tmp_path, 20.0, False)
+    write_tradeoff(rows, tmp_path, 40.0, False)
     table = (tmp_path / "tradeoff.md").read_text()
     assert "| beta iteration |" in table and "| beta 20 |" in table
     assert len(json.loads((tmp_path / "tradeoff.json").read_text())) == 2

@@ -125,3 +125,33 @@ def test_bad_run_arguments_are_refused(fmu_dir):
         simulate_system(system, 1.0, 1e-3, scheme="newton", progress=False)
     with pytest.raises(SystemDescriptionError, match="cannot record 'BoomPlant.nothing'"):
         simulate_system(system, 1.0, 1e-3, outputs=["BoomPlant.nothing"], progress=False)
+
+
+@pytest.mark.parametrize("engine", ["c", "python"])
+def test_a_monitor_sees_every_chunk_and_ends_the_run_where_it_says(fmu_dir, engine):
+    system = boom_suspension(fmu_dir, 2, controller_enabled=False)
+    full = simulate_system(system, 4.0, 1e-3, outputs=TIPS, progress=False, engine=engine)
+    seen = []
+
+    def monitor(times, rows):
+        seen.append((times.copy(), rows.copy()))
+        return times[-1] >= 2.5 - 1e-9
+
+    stopped = simulate_system(system, 4.0, 1e-3, outputs=TIPS, progress=False, engine=engine, monitor=monitor,
+                              monitor_interval=0.5)
+    # the initial row, then chunks of 0.5 s; the run ends with the chunk the monitor stopped at
+    assert [round(float(t[-1]), 9) for t, _ in seen] == [0.0, 0.5, 1.0, 1.5, 2.0, 2.5]
+    assert stopped["time"][-1] == pytest.approx(2.5) and stopped.size == 2501
+    np.testing.assert_array_equal(np.concatenate([r for _, r in seen]), np.column_stack([stopped[n] for n in TIPS]))
+    # up to the stop, the run is the uninterrupted one bit for bit
+    for name in TIPS:
+        np.testing.assert_array_equal(stopped[name], full[name][:2501])
+
+
+def test_a_monitor_interval_off_the_step_is_refused(fmu_dir):
+    from common.errors import InputError
+
+    system = boom_suspension(fmu_dir, 2)
+    with pytest.raises(InputError, match="monitor_interval = 0.0005 s must be a multiple of step_size"):
+        simulate_system(system, 1.0, 1e-3, outputs=TIPS, progress=False, monitor=lambda t, r: False,
+                        monitor_interval=5e-4)
