@@ -11,6 +11,13 @@ enum { X, PSI, Q1L, Q2L, Q1R, Q2R, RATES = N_DOF, PA_L = 2 * N_DOF, PB_L, PA_R, 
 enum { LEFT, RIGHT };
 enum { SEAL_L, SEAL_R, SLEDGE, JOINT };
 
+/* max/min of two numbers; the model's values are never NaN (doStep refuses non-finite states), so
+ * these give libm's fmax/fmin without a call (-O2 does not inline those). */
+static inline double larger(double a, double b) { return a > b ? a : b; }
+static inline double smaller(double a, double b) { return a < b ? a : b; }
+
+typedef char the_mass_product_is_written_for_six_dofs[N_DOF == 6 ? 1 : -1];
+
 /* Cantilever eigenvalues b_i (cos b cosh b = -1) of the arms' two bending modes (plant/arm_modes.py). */
 static const double MODE_B[2] = {1.875104068711961, 4.694091132974175};
 
@@ -168,7 +175,7 @@ static void evaluate(const Instance *inst, const double x[], const Mount *m, dou
         obs->command[side] = command;
         if (p->limits_enabled) command = fmu_clamp(command, -p->p_valve_max, p->p_valve_max);
         /* One signed command: positive pressurises the bore side, negative the rod side. */
-        const double target_command[2] = {fmax(command, 0.0), fmax(-command, 0.0)};
+        const double target_command[2] = {larger(command, 0.0), larger(-command, 0.0)};
         for (int chamber = 0; chamber < 2; chamber++) {
             const int k = 2 * side + chamber;                 /* 0 A_left, 1 B_left, 2 A_right, 3 B_right */
             const double *ref = &x[VALVES + 2 * k];
@@ -180,8 +187,8 @@ static void evaluate(const Instance *inst, const double x[], const Mount *m, dou
             if (p->limits_enabled) target = fmu_clamp(target, 0.0, p->p_valve_max);
             double q = s->valve_conductance * (target - pressure);
             if (p->limits_enabled) {
-                q = q > 0.0 ? fmin(q, port_capacity(p, p->p_supply - pressure))
-                            : fmax(q, -port_capacity(p, pressure));
+                q = q > 0.0 ? smaller(q, port_capacity(p, p->p_supply - pressure))
+                            : larger(q, -port_capacity(p, pressure));
             }
             flow[k] = q;
             if (q > 0.0) fill_total += q;
@@ -207,9 +214,9 @@ static void evaluate(const Instance *inst, const double x[], const Mount *m, dou
         /* end-stop contact over stop_zone before each end (positive extends) */
         const double free_travel = 0.5 * p->stroke - p->stop_zone;
         if (rod[side] > free_travel) {
-            force[side] -= fmax(0.0, p->k_stop * (rod[side] - free_travel) + p->c_stop * rod_rate[side]);
+            force[side] -= larger(0.0, p->k_stop * (rod[side] - free_travel) + p->c_stop * rod_rate[side]);
         } else if (rod[side] < -free_travel) {
-            force[side] += fmax(0.0, p->k_stop * (-free_travel - rod[side]) - p->c_stop * rod_rate[side]);
+            force[side] += larger(0.0, p->k_stop * (-free_travel - rod[side]) - p->c_stop * rod_rate[side]);
         }
     }
 
@@ -219,10 +226,11 @@ static void evaluate(const Instance *inst, const double x[], const Mount *m, dou
     for (int i = 0; i < 4; i++) q[Q1L + i] = -s->k_mode[i] * x[Q1L + i] - s->c_mode[i] * x[RATES + Q1L + i];
 
     for (int i = 0; i < N_DOF; i++) {
+        const double *m_row = s->mass_inverse[i];
         dxdt[i] = x[RATES + i];
-        double acc = 0.0;
-        for (int j = 0; j < N_DOF; j++) acc += s->mass_inverse[i][j] * q[j];
-        dxdt[RATES + i] = acc;
+        /* written out: the loop's sum in its order, without the loop (the hottest lines of the plant) */
+        dxdt[RATES + i] = m_row[0] * q[0] + m_row[1] * q[1] + m_row[2] * q[2] + m_row[3] * q[3] + m_row[4] * q[4] +
+                          m_row[5] * q[5];
     }
     for (int k = 0; k < N_FRICTION; k++) dxdt[BRISTLES + k] = 0.0;
 }
