@@ -13,7 +13,7 @@ BoomController FMU. :func:`design_controller` returns a :class:`SuspensionContro
 from __future__ import annotations
 
 from dataclasses import asdict, dataclass, field
-from typing import Callable
+from typing import Any, Callable, Mapping
 
 import control as ct
 import numpy as np
@@ -24,6 +24,7 @@ from controller.mixed_sensitivity import ChannelSynthesis
 from controller.gates import MarginRule, margin_check
 from controller.robustness import BetaIteration, PaperRule, SpikeRule, beta_iteration, fixed_beta
 from controller.weights import sensitivity_weight, washout_filter
+from cosim.parallel import run_parallel
 from fmubuild.design_file import DesignFile
 from identification.frf import LOW_POWER_FRACTION, informative_lines
 from identification.identify import CHANNELS, Identification, IdentifiedChannel
@@ -167,6 +168,27 @@ def design_controller(ident: Identification, settings: DesignSettings = DesignSe
     of each design of the beta iterations (progress)."""
     results = {name: design_channel(ident.channel(name), settings, ident.settings.band_hz[1], note)
                for name in CHANNELS}
+    return assemble_controller(ident, settings, results)
+
+
+def _channel_task(ident: Identification, settings: DesignSettings, name: str) -> ChannelController:
+    return design_channel(ident.channel(name), settings, ident.settings.band_hz[1])
+
+
+def design_controllers(idents: Mapping[str, Identification], settings: DesignSettings = DesignSettings(),
+                       client: Any = None, workers: int | None = None) -> dict[str, SuspensionController]:
+    """:func:`design_controller` of several identifications, every channel's beta iteration a task
+    of its own on the dask engine (:func:`cosim.parallel.run_parallel`; the same designs)."""
+    jobs = [(ident, settings, name) for ident in idents.values() for name in CHANNELS]
+    channels = iter(run_parallel(_channel_task, jobs, workers, unit="beta iteration", client=client))
+    return {key: assemble_controller(ident, settings, {name: next(channels) for name in CHANNELS})
+            for key, ident in idents.items()}
+
+
+def assemble_controller(ident: Identification, settings: DesignSettings,
+                        results: Mapping[str, ChannelController]) -> SuspensionController:
+    """The channels' controllers assembled (``K = V diag(k_t, k_r) U^T``), discretised and checked
+    on the identified 2x2 model, with the design file's provenance."""
     t, r = results["translation"], results["rotation"]
     controller = discretise_controller(t.controller, r.controller, settings.Ts, prewarp_hz=settings.centre_hz)
     loop = check_loop(controller, plant_mimo(t.model, r.model))

@@ -1,4 +1,4 @@
-"""Run the BoomPlant FMU (FMI 2 or 3) on given input arrays through fmpy."""
+"""Run the BoomPlant FMU (FMI 2 or 3) on given input arrays, alone in the co-simulation master."""
 
 from __future__ import annotations
 
@@ -8,8 +8,12 @@ from typing import Any, Mapping, Sequence
 import numpy as np
 
 from common.errors import InputError
-from cosim.component import Component
+from cosim.master import simulate_system
+from cosim.system import ComponentSpec, System
+from cosim.variables import describe_fmu
 from plant.parameters import check_parameters
+
+PLANT = "BoomPlant"
 
 
 def uniform_step(time: np.ndarray) -> float:
@@ -40,47 +44,37 @@ def simulate_plant(fmu_path: str | Path, time: Sequence[float], inputs: Mapping[
     -------
     numpy structured array with ``time`` and one float field per output, one row per
     communication point (fmpy's result convention)
+
+    The plant runs alone in the co-simulation master (its C kernel), the inputs given as its
+    external inputs at the communication points.
     """
     t = np.asarray(time, dtype=float)
     h = uniform_step(t)
     inputs = dict(inputs or {})
-    with Component(fmu_path) as plant:
-        names_out = list(outputs) if outputs is not None else [
-            n for n, v in plant.variables.items() if v.causality == "output"]
-        names_in = list(inputs)
-        for name in names_in:
-            if plant.variable(name).causality != "input":
-                raise InputError(f"{name} is not an input of {plant.path.name}")
-        table = np.empty((t.size, len(names_in)))
-        for j, name in enumerate(names_in):
-            column = np.asarray(inputs[name], dtype=float)
-            if column.shape != t.shape:
-                raise InputError(f"input {name} has shape {column.shape}, time has {t.shape}")
-            if not np.all(np.isfinite(column)):
-                raise InputError(f"input {name} contains NaN or infinite values")
-            table[:, j] = column
-        plant.set_values(check_parameters(parameters or {}))
-        port_in = plant.real_port(names_in) if names_in else None
-        port_out = plant.real_port(names_out)
-        values_in = port_in.array() if port_in else None
-        values_out = port_out.array()
-        if port_in:
-            values_in[:] = table[0]
-            port_in.write()
-        plant.initialize(t[0])
-        result = np.empty((t.size, len(names_out)))
-        port_out.read()
-        result[0] = values_out
-        for k in range(1, t.size):
-            plant.do_step(t[k - 1], h)
-            if port_in:
-                values_in[:] = table[k]
-                port_in.write()
-            port_out.read()
-            result[k] = values_out
-        plant.terminate()
+    variables = describe_fmu(fmu_path).variables
+    names_out = list(outputs) if outputs is not None else [n for n, v in variables.items() if v.causality == "output"]
+    for name in list(inputs) + names_out:
+        if name not in variables:
+            raise InputError(f"{Path(fmu_path).name} has no variable {name!r}")
+    for name in inputs:
+        if variables[name].causality != "input":
+            raise InputError(f"{name} is not an input of {Path(fmu_path).name}")
+    # the table's times are the master's communication points, so that each is met exactly
+    table: dict[str, np.ndarray] = {"time": t[0] + h * np.arange(t.size)}
+    for name, values in inputs.items():
+        column = np.asarray(values, dtype=float)
+        if column.shape != t.shape:
+            raise InputError(f"input {name} has shape {column.shape}, time has {t.shape}")
+        if not np.all(np.isfinite(column)):
+            raise InputError(f"input {name} contains NaN or infinite values")
+        table[f"{PLANT}.{name}"] = column
+    system = System("plant", (ComponentSpec(PLANT, Path(fmu_path), check_parameters(parameters or {})),), (),
+                    step_size=h, stop_time=float(t[-1]))
+    result = simulate_system(system, t[0] + h * (t.size - 1), h, start_time=float(t[0]),
+                             inputs=table if inputs else None, outputs=[f"{PLANT}.{n}" for n in names_out],
+                             progress=False)
     out = np.empty(t.size, dtype=[("time", float)] + [(n, float) for n in names_out])
     out["time"] = t
-    for j, n in enumerate(names_out):
-        out[n] = result[:, j]
+    for n in names_out:
+        out[n] = result[f"{PLANT}.{n}"]
     return out

@@ -33,7 +33,7 @@ from pathlib import Path
 from typing import Any
 
 from common.progress import Progress
-from controller.design import DesignSettings, design_controller
+from controller.design import DesignSettings, design_controllers
 from cosim.cluster import cluster_client
 from fmubuild.build import build_all, build_model, design_file_models
 from fmubuild.design_file import write_design_file
@@ -101,10 +101,9 @@ def run_main_job(out_dir: str | Path, identification: IdentificationSettings = I
                              f"{inverse.deadband_retract * 1e3:.2f} mm)")
 
         with progress.stage("design") as stage:
-            candidates = {}
-            for key, ident in idents.items():
-                candidate = design_controller(ident, design, lambda text, k=key: stage.note(f"{VARIANTS[k]}: {text}"))
-                candidates[key] = (ident, candidate)
+            stage.note(f"{2 * len(idents)} beta iterations (both channels of both variants) on the cluster")
+            designs = design_controllers(idents, design, client)
+            candidates = {key: (idents[key], designs[key]) for key in idents}
             stage.summary = "; ".join(
                 f"{VARIANTS[key]}: beta {c.translation.iteration.beta:.3g} / {c.rotation.iteration.beta:.3g} after "
                 f"gates (a), (b)" for key, (_, c) in candidates.items())
