@@ -9,13 +9,12 @@ runs are made once for the module and serve every control, as in gate (c).
 
 from __future__ import annotations
 
-from dataclasses import replace
 from pathlib import Path
 
 import pytest
 
 from cosim.cluster import cluster_client
-from fmubuild.design_file import read_design_file, write_design_file
+from fmubuild.design_file import read_design_file
 from studies.acceptance import MonteCarloSettings, prepare_campaign
 from studies.calibration import (FULL_COMPENSATION_DESIGN, FULL_COMPENSATION_UNSTABLE, GAIN_MARGIN_FACTOR,
                                  NEGATIVE_SCALE, POSITIVE_SHARE, scaled_design)
