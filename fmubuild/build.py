@@ -3,7 +3,8 @@
 The builder knows no model by name. A model is a folder ``fmu_src/<Model>/`` with its
 ``variables.toml``, its C files, and what its table's ``[model]`` section declares: resources
 (``resources/``) and a design file (:mod:`fmubuild.design_file`). An FMU built here holds its
-Linux binary, modelDescription.xml, its complete C sources (``sources/``, flat, with
+binaries for each platform built (:mod:`fmubuild.platforms`; by default this machine's only, the
+command line adds every platform whose compiler is installed), modelDescription.xml, its complete C sources (``sources/``, flat, with
 ``buildDescription.xml`` for FMI 3) so that any importer can rebuild it, the model's resources,
 an HTML page of its variables and the project's licence (:mod:`fmubuild.legal`).
 """
@@ -12,9 +13,11 @@ from __future__ import annotations
 
 import hashlib
 import importlib.metadata
+import os
 import tempfile
 import uuid
 import zipfile
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Mapping, Sequence
@@ -26,11 +29,11 @@ from fmubuild.design_file import DesignFile, read_design_file
 from fmubuild.legal import LICENSE_IN_FMU, project_license
 from fmubuild.model_description import (build_description, fmi2_model_description, fmi3_model_description,
                                         variables_html)
+from fmubuild.platforms import Platform, native_platform, platforms_of_version
 from fmubuild.variables import ModelTable, discover_models, fmu_src_dir, model_header, parse_model_table, table_path
 
 COMMON_FILES = ("fmu_core.c", "fmu_core.h", "fmu_variables.h")
 API_FILE = {2: "fmi2_api.c", 3: "fmi3_api.c"}
-PLATFORM_DIR = {2: "linux64", 3: "x86_64-linux"}
 FMI_VERSIONS = (2, 3)
 _TOKEN_NAMESPACE = uuid.UUID("6f6d8a52-3c1e-4c0e-9d55-5b1f0c2a9e10")
 
@@ -110,9 +113,10 @@ def source_tree(table: ModelTable) -> tuple[dict[str, bytes], str]:
     return files, token
 
 
-def _package(inputs: ModelInputs, fmi_version: int, files: Mapping[str, bytes], token: str, library: Path,
-             fmu_path: Path) -> None:
-    """Zip one FMU (written to a .part file first, so a failure leaves no half-written FMU)."""
+def _package(inputs: ModelInputs, fmi_version: int, files: Mapping[str, bytes], token: str,
+             libraries: Mapping[str, Path], fmu_path: Path) -> None:
+    """Zip one FMU (written to a .part file first, so a failure leaves no half-written FMU);
+    ``libraries``: path in the FMU -> the built library."""
     table = inputs.table
     other_api = API_FILE[5 - fmi_version]
     sources = {n: d for n, d in files.items() if n != other_api}
@@ -128,7 +132,8 @@ def _package(inputs: ModelInputs, fmi_version: int, files: Mapping[str, bytes], 
     try:
         with zipfile.ZipFile(partial, "w", zipfile.ZIP_DEFLATED) as z:
             z.writestr("modelDescription.xml", xml)
-            z.write(library, f"binaries/{PLATFORM_DIR[fmi_version]}/{table.name}.so")
+            for name, library in sorted(libraries.items()):
+                z.write(library, name)
             for name in sorted(sources):
                 z.writestr(f"sources/{name}", sources[name])
             for name, data in sorted(inputs.resources.items()):
@@ -143,7 +148,7 @@ def _package(inputs: ModelInputs, fmi_version: int, files: Mapping[str, bytes], 
 
 
 def build_model(model: str, out_dir: str | Path, fmi_versions: Sequence[int] = FMI_VERSIONS,
-                design_file: str | Path | None = None) -> list[Path]:
+                design_file: str | Path | None = None, platforms: Sequence[Platform] | None = None) -> list[Path]:
     """Build ``out_dir/fmi<version>/<Model>.fmu`` for each version; returns the paths.
 
     Parameters
@@ -152,16 +157,25 @@ def build_model(model: str, out_dir: str | Path, fmi_versions: Sequence[int] = F
     out_dir : folder that receives ``fmi2/`` and ``fmi3/``
     fmi_versions : 2, 3 or both
     design_file : see :func:`model_inputs`
+    platforms : the binaries to build (:func:`fmubuild.platforms.resolve_platforms`); default:
+        this machine's only. FMI 2 FMUs leave out those it has no name for (aarch64-linux).
     """
-    return build_inputs(model_inputs(model, design_file), out_dir, fmi_versions)
+    return build_inputs(model_inputs(model, design_file), out_dir, fmi_versions, platforms)
 
 
-def build_inputs(inputs: ModelInputs, out_dir: str | Path, fmi_versions: Sequence[int] = FMI_VERSIONS) -> list[Path]:
-    """:func:`build_model` from inputs already read. The shared layer, the model and its generated
-    variable layer are compiled once; each FMI version adds its API file and is linked on its own."""
+def build_inputs(inputs: ModelInputs, out_dir: str | Path, fmi_versions: Sequence[int] = FMI_VERSIONS,
+                 platforms: Sequence[Platform] | None = None) -> list[Path]:
+    """:func:`build_model` from inputs already read. Per platform, the shared layer, the model and
+    its generated variable layer are compiled once; each FMI version adds its API file and is
+    linked on its own."""
     for v in fmi_versions:
         if v not in API_FILE:
             raise ValueError(f"fmi_version must be 2 or 3, not {v!r}")
+    targets = list(platforms) if platforms is not None else [native_platform()]
+    for v in fmi_versions:
+        if not platforms_of_version(targets, v):
+            raise BuildError(f"FMI {v}: none of the platforms {', '.join(t.name for t in targets)} has an FMI {v} "
+                             f"binaries folder")
     model = inputs.table.name
     files, token = source_tree(inputs.table)
     paths = []
@@ -171,27 +185,41 @@ def build_inputs(inputs: ModelInputs, out_dir: str | Path, fmi_versions: Sequenc
         for name, data in files.items():
             (src / name).write_bytes(data)
         shared = sorted(n for n in files if n.endswith(".c") and n not in API_FILE.values())
-        objects = compile_objects(src, shared + [API_FILE[v] for v in fmi_versions], Path(tmp) / "obj")
+        libraries: dict[int, dict[str, Path]] = {v: {} for v in fmi_versions}
+
+        def build_for(target: Platform) -> None:
+            versions = [v for v in fmi_versions if target.binary_dir(v) is not None]
+            if not versions:
+                return
+            objects = compile_objects(src, shared + [API_FILE[v] for v in versions], Path(tmp) / "obj" / target.name,
+                                      target)
+            for v in versions:
+                library = Path(tmp) / f"fmi{v}" / target.name / f"{model}{target.suffix}"
+                link_shared_library([objects[n] for n in shared] + [objects[API_FILE[v]]], library, target)
+                libraries[v][target.binary_path(v, model)] = library
+
+        # the platforms' compilers run side by side (each compiles its files one after another)
+        with ThreadPoolExecutor(max_workers=min(len(targets), os.cpu_count() or 1)) as pool:
+            for done in [pool.submit(build_for, t) for t in targets]:
+                done.result()
         for v in fmi_versions:
-            library = Path(tmp) / f"fmi{v}" / f"{model}.so"
-            link_shared_library([objects[n] for n in shared] + [objects[API_FILE[v]]], library)
             path = Path(out_dir) / f"fmi{v}" / f"{model}.fmu"
-            _package(inputs, v, files, token, library, path)
+            _package(inputs, v, files, token, libraries[v], path)
             paths.append(path)
     return paths
 
 
 def build_all(out_dir: str | Path, fmi_versions: Sequence[int] = FMI_VERSIONS,
               design_files: Mapping[str, str | Path] | None = None,
-              models: Sequence[str] | None = None) -> list[Path]:
+              models: Sequence[str] | None = None, platforms: Sequence[Platform] | None = None) -> list[Path]:
     """Build every model of ``fmu_src/`` (or ``models``); ``design_files`` maps a model to the
-    design file it is built with instead of its default."""
+    design file it is built with instead of its default; ``platforms`` as in :func:`build_model`."""
     design_files = dict(design_files or {})
     chosen = list(models) if models is not None else list(discover_models())
     unknown = set(design_files) - set(chosen)
     if unknown:
         raise BuildError(f"design file given for {sorted(unknown)}, which is not built")
-    return [p for m in chosen for p in build_model(m, out_dir, fmi_versions, design_files.get(m))]
+    return [p for m in chosen for p in build_model(m, out_dir, fmi_versions, design_files.get(m), platforms)]
 
 
 def design_file_models() -> tuple[str, ...]:

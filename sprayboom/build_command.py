@@ -1,5 +1,7 @@
 """``python build_fmu.py --out DIR`` (also ``sprayboom build``): build every FMU of the project in
-FMI 2.0 and 3.0, and the system file DIR/fmi<version>/BoomSuspension.ssp of each version."""
+FMI 2.0 and 3.0, with binaries for this machine and every platform whose cross compiler is
+installed (or those ``--platforms`` names), and the system file DIR/fmi<version>/BoomSuspension.ssp
+of each version."""
 
 from __future__ import annotations
 
@@ -11,6 +13,7 @@ from pathlib import Path
 from common.errors import InputError, SprayboomError, one_line
 from fmubuild.build import FMI_VERSIONS, build_inputs, design_file_models, model_inputs
 from fmubuild.model_description import variables_markdown
+from fmubuild.platforms import FMI2_MISSING, PLATFORMS, resolve_platforms
 from fmubuild.variables import discover_models
 from models.suspension import write_system_files
 
@@ -37,6 +40,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="design file (JSON) for the models that take one (BoomController); default: the "
                              "committed design")
     parser.add_argument("--docs", type=Path, help="also write the variable reference (Markdown) to this folder")
+    parser.add_argument("--platforms", type=lambda text: [p.strip() for p in text.split(",") if p.strip()],
+                        metavar="P1,P2", help=f"the binaries to build, of {', '.join(PLATFORMS)}; default: this "
+                                              "machine's and every other whose compiler is installed")
 
 
 def run(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int:
@@ -54,6 +60,13 @@ def run(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int:
                              f"takes a design file (those that do: {', '.join(takes_design)})")
         # every table and design file is read (and checked) before anything is compiled
         inputs = [model_inputs(m, args.controller if m in takes_design else None) for m in models]
+        platforms, skipped = resolve_platforms(args.platforms)
+        print(f"platforms: {', '.join(p.name for p in platforms)}")
+        for name, reason in skipped.items():
+            print(f"skipped {name}: {reason}")
+        for p in platforms:
+            if 2 in versions and p.binary_dir(2) is None:
+                print(f"{p.name}: in the FMI 3 FMUs only ({FMI2_MISSING})")
         for model_input in inputs:
             if model_input.design is not None:
                 design = model_input.design
@@ -61,7 +74,7 @@ def run(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int:
                       f"{'' if args.controller else ' (the committed default)'}: {design.n_states} states, "
                       f"Ts = {design.Ts:g} s; {design.provenance.get('summary', '')}")
             start = time.perf_counter()
-            paths = build_inputs(model_input, args.out, versions)
+            paths = build_inputs(model_input, args.out, versions, platforms)
             print(f"built {', '.join(str(p) for p in paths)}  ({time.perf_counter() - start:.1f} s)")
         if set(models) == set(discover_models()):
             for path in write_system_files(args.out, versions):

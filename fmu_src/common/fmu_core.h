@@ -144,7 +144,9 @@ bool fmu_sample_due(const Instance *inst);
  * with debug logging on for their category; warnings and errors unless their category was
  * switched off by name. */
 void fmu_log(const Instance *inst, FmuStatus status, int category, const char *format, ...)
-#if defined(__GNUC__)
+#if defined(__MINGW32__) && defined(__USE_MINGW_ANSI_STDIO) /* mingw's C99 printf (the build sets it), not msvcrt's */
+    __attribute__((format(gnu_printf, 4, 5)))
+#elif defined(__GNUC__)
     __attribute__((format(printf, 4, 5)))
 #endif
     ;
