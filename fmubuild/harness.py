@@ -1,15 +1,19 @@
 """C tools that drive built FMUs with no Python in the process: the harness (one FMU or a
-system, for valgrind and the 24 h runs) and the seeded call-sequence fuzzer.
+system, for valgrind, the 24 h runs and the runs on other platforms), the seeded call-sequence
+fuzzer, and the part of the abuse matrix that runs where Python cannot load the FMU.
 
 The C sources are in ``fmubuild/c_tools/``; :func:`compile_tool` builds them (optionally with
-sanitizers), :class:`FmuBinary` reads what they need from an FMU (binary, token, resources,
-variables), :func:`harness_config` writes a harness configuration, :func:`run_harness` and
-:func:`run_fuzzer` run them and parse their ``key value`` reports.
+sanitizers, or for another platform: :mod:`fmubuild.platforms`), :class:`FmuBinary` reads what
+they need from an FMU (binary, token, resources, variables), :func:`harness_config` writes a
+harness configuration, :func:`run_harness`, :func:`run_fuzzer` and :func:`run_abuse` run them
+(under wine or qemu-user through a :class:`fmubuild.foreign.Runner`) and parse their ``key
+value`` reports.
 """
 
 from __future__ import annotations
 
 import shutil
+import struct
 import subprocess
 import tempfile
 import zipfile
@@ -18,13 +22,18 @@ from pathlib import Path
 from typing import Any, Iterable, Mapping, Sequence
 
 import fmpy
+import numpy as np
 
 from common.errors import BuildError, InputError
 from common.values import parse_value
 from fmubuild.compiler import compiler, fmi_headers_dir
+from fmubuild.foreign import Runner
+from fmubuild.platforms import Platform, native_platform
 
 TOOLS_DIR = Path(__file__).resolve().parent / "c_tools"
-TOOLS = ("fmu_harness", "fmu_fuzz")
+TOOLS = ("fmu_harness", "fmu_fuzz", "fmu_abuse")
+#: the tools that also build for Windows (the fuzzer's hang and crash guards are POSIX signals)
+PORTABLE_TOOLS = ("fmu_harness", "fmu_abuse")
 #: Sanitizer flags for the tools and the FMUs (float-cast-overflow is not part of gcc's "undefined").
 SANITIZE_FLAGS = ("-fsanitize=address,undefined,float-cast-overflow", "-fno-omit-frame-pointer", "-g")
 #: fmpy's type names (FMI 2 and 3) to the kinds of value the tools access. An Enumeration is its own kind:
@@ -33,18 +42,25 @@ _KIND = {"Real": "real", "Float64": "real", "Integer": "int", "Int32": "int", "E
          "Boolean": "bool", "String": "string"}
 #: a kind's type name for common.values.parse_value
 _TYPE_NAME = {"real": "Float64", "int": "Int32", "enum": "Enumeration", "bool": "Boolean", "string": "String"}
-_PLATFORM = {2: "linux64", 3: "x86_64-linux"}
 
 
-def compile_tool(name: str, out_dir: str | Path, extra_flags: Sequence[str] = ()) -> Path:
-    """Compile ``c_tools/<name>.c`` with the shared host layer into ``out_dir/<name>``."""
+def compile_tool(name: str, out_dir: str | Path, extra_flags: Sequence[str] = (),
+                 target: Platform | None = None) -> Path:
+    """Compile ``c_tools/<name>.c`` with the shared host layer into ``out_dir/<name>`` (Windows:
+    ``<name>.exe``, linked so that it needs only Windows' own DLLs) for ``target`` (default:
+    this machine)."""
     if name not in TOOLS:
         raise ValueError(f"tool must be one of {TOOLS}, not {name!r}")
-    out = Path(out_dir) / name
+    target = target or native_platform()
+    windows = target.suffix == ".dll"
+    if windows and name not in PORTABLE_TOOLS:
+        raise BuildError(f"{name} runs on POSIX systems only (tools for Windows: {', '.join(PORTABLE_TOOLS)})")
+    out = Path(out_dir) / (name + (".exe" if windows else ""))
     out.parent.mkdir(parents=True, exist_ok=True)
-    command = [compiler(), "-std=c99", "-O2", "-Wall", "-Wextra", "-Werror", *extra_flags, f"-I{TOOLS_DIR}",
-               f"-I{fmi_headers_dir()}", str(TOOLS_DIR / f"{name}.c"), str(TOOLS_DIR / "fmi_host.c"),
-               "-o", str(out), "-ldl", "-lm"]
+    libraries = ["-static-libgcc", "-lm"] if windows else ["-ldl", "-lm"]
+    command = [compiler(target), "-std=c99", "-O2", "-Wall", "-Wextra", "-Werror", *target.cflags, *extra_flags,
+               f"-I{TOOLS_DIR}", f"-I{fmi_headers_dir()}", str(TOOLS_DIR / f"{name}.c"),
+               str(TOOLS_DIR / "fmi_host.c"), "-o", str(out), *libraries]
     result = subprocess.run(command, capture_output=True, text=True)
     if result.returncode != 0:
         raise BuildError(f"compiling {name} failed:\n{' '.join(command)}\n{result.stderr.strip()}")
@@ -86,21 +102,25 @@ class FmuBinary:
     path: Path
     version: int
     token: str
-    library: Path
-    resource: str  # FMI 2: file URI of resources/; FMI 3: its path with a trailing '/'
+    library: Path  # the binary, on this machine
+    resource: str  # as the tool sees it: FMI 2 the file URI of resources/, FMI 3 its path with a separator
     variables: Mapping[str, Variable]
+    load_path: str = ""  # the binary as the tool sees it (wine: Z:\...)
 
     @classmethod
-    def unpack(cls, fmu: str | Path, folder: str | Path) -> "FmuBinary":
-        """Unzip ``fmu`` into ``folder`` (created) and read its model description."""
+    def unpack(cls, fmu: str | Path, folder: str | Path, runner: Runner | None = None) -> "FmuBinary":
+        """Unzip ``fmu`` into ``folder`` (created) and read its model description; the binary of
+        ``runner``'s platform (default: this machine's), paths as a tool run by it sees them."""
         fmu, folder = Path(fmu), Path(folder)
+        runner = runner or Runner(native_platform())
         with zipfile.ZipFile(fmu) as z:
             z.extractall(folder)
         md = fmpy.read_model_description(str(fmu))
         version = int(md.fmiVersion[0])
-        library = folder / "binaries" / _PLATFORM[version] / f"{md.coSimulation.modelIdentifier}.so"
-        resources = (folder / "resources").resolve()
-        resource = resources.as_uri() if version == 2 else f"{resources}/"
+        library = folder / runner.target.binary_path(version, md.coSimulation.modelIdentifier)
+        if not library.is_file():
+            raise BuildError(f"{fmu} has no {runner.target.name} binary ({library.relative_to(folder)})")
+        resource = runner.resource_location(folder, version)
         variables = {}
         for v in md.modelVariables:
             if v.causality == "independent":
@@ -118,7 +138,7 @@ class FmuBinary:
                 high = high if high is not None else float(max(values))
             variables[v.name] = Variable(v.name, v.valueReference, kind, v.causality, v.variability, count,
                                          v.unit, v.start, low, high, items)
-        return cls(fmu, version, md.guid, library, resource, variables)
+        return cls(fmu, version, md.guid, library, resource, variables, runner.path(library))
 
     def vr(self, name: str) -> int:
         try:
@@ -165,7 +185,7 @@ def harness_config(binaries: Mapping[str, FmuBinary], parameters: Mapping[str, M
                    connections: Iterable[tuple[str, str]], sines: Iterable[tuple[str, float, float]],
                    outputs: Iterable[str], step: float, n_steps: int, clock: str = "multiply",
                    start_time: float = 0.0, states_every: int = 0, finish_reset: bool = False,
-                   progress_every: int = 0) -> str:
+                   progress_every: int = 0, record_every: int = 0) -> str:
     """The harness configuration (see fmu_harness.c).
 
     Parameters
@@ -181,6 +201,7 @@ def harness_config(binaries: Mapping[str, FmuBinary], parameters: Mapping[str, M
     states_every : every so many steps each FMU's state goes through get, serialize,
         deserialize and set (0: never)
     finish_reset : after the run, reset, initialize again and run 100 more steps
+    record_every : every so many steps the outputs, as a "sample" line (:func:`samples`)
     """
     if clock not in ("multiply", "accumulate"):
         raise ValueError(f"clock must be 'multiply' or 'accumulate', not {clock!r}")
@@ -191,7 +212,7 @@ def harness_config(binaries: Mapping[str, FmuBinary], parameters: Mapping[str, M
             raise BuildError(f"{name!r}: no component {component!r}")
         return component, binaries[component].vr(variable)
 
-    lines = [f"fmu {n} {b.version} {b.library} {b.token} {b.resource}" for n, b in binaries.items()]
+    lines = [f"fmu {n} {b.version} {b.load_path} {b.token} {b.resource}" for n, b in binaries.items()]
     for component, values in parameters.items():
         for variable, value in values.items():
             v = binaries[component].variables[variable]
@@ -219,6 +240,8 @@ def harness_config(binaries: Mapping[str, FmuBinary], parameters: Mapping[str, M
         lines.append("finish reset")
     if progress_every:
         lines.append(f"progress {progress_every}")
+    if record_every:
+        lines.append(f"record {record_every}")
     return "\n".join(lines) + "\n"
 
 
@@ -231,14 +254,27 @@ class ToolRun:
 
 
 def run_harness(exe: Path, config: str, prefix: Sequence[str] = (), timeout: float | None = None,
-                env: Mapping[str, str] | None = None) -> ToolRun:
-    """Run the harness on ``config`` (text), under ``prefix`` (e.g. valgrind and its options)."""
+                env: Mapping[str, str] | None = None, runner: Runner | None = None) -> ToolRun:
+    """Run the harness on ``config`` (text), under ``prefix`` (e.g. valgrind and its options), or
+    for another platform through ``runner``."""
     with tempfile.TemporaryDirectory(prefix="harness_") as tmp:
         path = Path(tmp) / "system.cfg"
         path.write_text(config)
-        result = subprocess.run([*prefix, str(exe), str(path)], capture_output=True, text=True, timeout=timeout,
-                                env=dict(env) if env is not None else None)
+        if runner is not None:
+            result = runner.run([str(exe), runner.path(path)], timeout=timeout)
+        else:
+            result = subprocess.run([*prefix, str(exe), str(path)], capture_output=True, text=True, timeout=timeout,
+                                    env=dict(env) if env is not None else None)
     return ToolRun(result.returncode, _kv(result.stdout), result.stdout, result.stderr)
+
+
+def samples(run: ToolRun) -> np.ndarray:
+    """The outputs a harness run recorded (``record_every``): one row per sample, the step count
+    first, then the outputs in the configuration's order."""
+    rows = [line.split()[1:] for line in run.stdout.splitlines() if line.startswith("sample ")]
+    if not rows:
+        raise BuildError(f"the harness recorded no samples (exit {run.returncode}): {run.stderr[-2000:]}")
+    return np.array(rows, dtype=float)
 
 
 def fuzz_variables(binary: FmuBinary) -> str:
@@ -279,3 +315,21 @@ def valgrind() -> str:
 VALGRIND_MEMCHECK = ("--tool=memcheck", "--leak-check=full", "--show-leak-kinds=definite,indirect,possible",
                      "--errors-for-leak-kinds=definite,indirect,possible", "--error-exitcode=99",
                      "--track-origins=yes")
+
+
+def hex_double(x: float) -> str:
+    """``x`` as the 16 hex digits of its IEEE bits, the way fmu_abuse.c reads doubles."""
+    return struct.pack("<d", x)[::-1].hex()
+
+
+def run_abuse(exe: Path, binary: FmuBinary, cases: str, runner: Runner | None = None,
+              timeout: float | None = None) -> ToolRun:
+    """Run the abuse checks ``cases`` (the text of fmu_abuse.c's CASES file; file paths in it as
+    the tool sees them) on one FMU, natively or through ``runner``."""
+    runner = runner or Runner(native_platform())
+    with tempfile.TemporaryDirectory(prefix="abuse_") as tmp:
+        path = Path(tmp) / "cases.txt"
+        path.write_text(cases)
+        result = runner.run([str(exe), binary.load_path, str(binary.version), binary.token, binary.resource,
+                             runner.path(path)], timeout=timeout)
+    return ToolRun(result.returncode, _kv(result.stdout), result.stdout, result.stderr)

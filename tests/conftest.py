@@ -16,6 +16,7 @@ import pytest
 
 from controller.weights import sensitivity_weight
 from fmubuild.build import build_all
+from fmubuild.platforms import default_platforms
 from identification.identify import IdentificationSettings, identify
 
 TWO_PI = 2 * math.pi
@@ -29,11 +30,13 @@ PREBUILT_FMUS_ENV = "SPRAYBOOM_TEST_FMU_DIR"
 
 @pytest.fixture(scope="session")
 def fmu_dir(tmp_path_factory) -> Path:
-    """All FMUs of fmu_src/ (BoomController with the committed default design), FMI 2 and 3."""
+    """All FMUs of fmu_src/ (BoomController with the committed default design), FMI 2 and 3, with
+    the binaries of every platform whose compiler is installed (as `python build_fmu.py` builds
+    them), so that the checkers see the multi-platform FMUs."""
     if os.environ.get(PREBUILT_FMUS_ENV):
         return Path(os.environ[PREBUILT_FMUS_ENV])
     out = tmp_path_factory.mktemp("fmus")
-    build_all(out)
+    build_all(out, platforms=default_platforms()[0])
     return out
 
 

@@ -419,12 +419,17 @@ def test_setting_an_input_to_its_current_value_changes_no_output(target):
 # ---------------------------------------------------------------------------------------------
 
 
-@pytest.mark.parametrize("h, words", [
+#: bad communication steps and a word of their refusal (also run on the other platforms' builds:
+#: tests/test_cross_platform.py)
+BAD_STEPS = [
     (0.0, "must be a finite number > 0"), (-H, "must be a finite number > 0"),
     (math.nan, "must be a finite number > 0"), (math.inf, "must be a finite number > 0"),
     (5e-324, "below the time resolution"), (1e-14, "below the time resolution"),
     (1e300, "beyond the +-1e10 s"), (2e10, "beyond the +-1e10 s"),
-])
+]
+
+
+@pytest.mark.parametrize("h, words", BAD_STEPS)
 def test_bad_step_sizes_are_refused_and_lose_nothing(target, h, words):
     inst = new(target)
     try:
@@ -610,12 +615,14 @@ def test_state_round_trips_are_exact_and_move_between_instances(target):
         inst.free()
 
 
-def _crafted(target) -> dict[str, tuple[bytes, str]]:
-    """name -> (a damaged serialized state, a word its refusal names), from a state in step mode."""
-    inst = new(target)
-    drive(inst, 30)
-    base = serialized(inst)
-    inst.free()
+def _crafted(target, base: SerializedState | None = None) -> dict[str, tuple[bytes, str]]:
+    """name -> (a damaged serialized state, a word its refusal names), from a state in step mode
+    (``base``, or one taken after 30 steps of ``target``)."""
+    if base is None:
+        inst = new(target)
+        drive(inst, 30)
+        base = serialized(inst)
+        inst.free()
     offsets, size = variable_offsets(target.model)
     assert base.header()["variables_size"] == size  # the layout computed here is the C one
     out: dict[str, tuple[bytes, str]] = {}

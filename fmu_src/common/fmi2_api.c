@@ -50,6 +50,9 @@ static char *uri_to_path(const char *uri) {
         p += 2;
         if (strncmp(p, "localhost", 9) == 0) p += 9;
     }
+#if defined(_WIN32) /* "file:///C:/dir" names C:/dir, not /C:/dir */
+    if (p[0] == '/' && isalpha((unsigned char)p[1]) && p[2] == ':') p++;
+#endif
     char *path = malloc(strlen(p) + 1);
     if (!path) return NULL;
     size_t j = 0;

@@ -2,20 +2,42 @@
 #define _POSIX_C_SOURCE 200809L
 #include "fmi_host.h"
 
-#include <dlfcn.h>
 #include <stdarg.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
-#include <sys/resource.h>
 #include <time.h>
+
+/* The same host runs natively, as a Windows program (mingw-w64, under wine in the tests) and
+ * as an aarch64 one (under qemu-user): only loading and the process figures differ. */
+#if defined(_WIN32)
+#define PSAPI_VERSION 2 /* K32GetProcessMemoryInfo, in kernel32 */
+#include <windows.h>
+#include <psapi.h>
+static void *open_library(const char *path) { return (void *)LoadLibraryA(path); }
+static void *symbol(void *dll, const char *name) { return (void *)GetProcAddress((HMODULE)dll, name); }
+static void close_library(void *dll) { FreeLibrary((HMODULE)dll); }
+static void load_error(char *err, size_t err_size, const char *path) {
+    snprintf(err, err_size, "%s: LoadLibrary failed with Windows error %lu", path, (unsigned long)GetLastError());
+}
+#else
+#include <dlfcn.h>
+#include <sys/resource.h>
+static void *open_library(const char *path) { return dlopen(path, RTLD_NOW | RTLD_LOCAL); }
+static void *symbol(void *dll, const char *name) { return dlsym(dll, name); }
+static void close_library(void *dll) { dlclose(dll); }
+static void load_error(char *err, size_t err_size, const char *path) {
+    (void)path;
+    snprintf(err, err_size, "%s", dlerror());
+}
+#endif
 
 #define LOOKUP(field, name)                                                           \
     do {                                                                              \
-        *(void **)(&lib->field) = dlsym(lib->dll, name);                              \
+        *(void **)(&lib->field) = symbol(lib->dll, name);                             \
         if (!lib->field) {                                                            \
             snprintf(err, err_size, "%s: %s is not exported", path, name);            \
-            dlclose(lib->dll);                                                        \
+            close_library(lib->dll);                                                  \
             return -1;                                                                \
         }                                                                             \
     } while (0)
@@ -23,9 +45,9 @@
 int lib_load(FmuLib *lib, const char *path, int version, char *err, size_t err_size) {
     memset(lib, 0, sizeof(*lib));
     lib->version = version;
-    lib->dll = dlopen(path, RTLD_NOW | RTLD_LOCAL);
+    lib->dll = open_library(path);
     if (!lib->dll) {
-        snprintf(err, err_size, "%s", dlerror());
+        load_error(err, err_size, path);
         return -1;
     }
     if (version == 2) {
@@ -91,7 +113,7 @@ int lib_load(FmuLib *lib, const char *path, int version, char *err, size_t err_s
 }
 
 void lib_close(FmuLib *lib) {
-    if (lib->dll) dlclose(lib->dll);
+    if (lib->dll) close_library(lib->dll);
     lib->dll = NULL;
 }
 
@@ -300,6 +322,21 @@ void copy_text(char *dst, size_t size, const char *src) {
     dst[n] = '\0';
 }
 
+#if defined(_WIN32)
+long peak_rss_kb(void) {
+    PROCESS_MEMORY_COUNTERS counters;
+    if (!GetProcessMemoryInfo(GetCurrentProcess(), &counters, sizeof(counters))) return -1;
+    return (long)(counters.PeakWorkingSetSize / 1024);
+}
+
+double cpu_seconds(void) {
+    FILETIME created, exited, kernel, user;
+    if (!GetProcessTimes(GetCurrentProcess(), &created, &exited, &kernel, &user)) return -1.0;
+    const double ticks = (double)(((unsigned long long)user.dwHighDateTime << 32) | user.dwLowDateTime) +
+                         (double)(((unsigned long long)kernel.dwHighDateTime << 32) | kernel.dwLowDateTime);
+    return 1e-7 * ticks; /* 100 ns ticks */
+}
+#else
 long peak_rss_kb(void) {
     /* VmHWM belongs to this program's address space; getrusage's ru_maxrss would also count the
      * parent's memory before exec (Linux keeps it across execve). */
@@ -322,3 +359,4 @@ double cpu_seconds(void) {
     clock_gettime(CLOCK_PROCESS_CPUTIME_ID, &ts);
     return (double)ts.tv_sec + 1e-9 * (double)ts.tv_nsec;
 }
+#endif

@@ -16,8 +16,11 @@
  *   finish reset                             after the run: terminate, reset, initialize again
  *                                            and run 100 more steps (exercises reset)
  *   progress EVERY                           a progress line on stderr every EVERY steps
+ *   record EVERY                             every EVERY steps a line "sample STEPS V1 V2 ..." of
+ *                                            the outputs (the runs of the platforms compared)
  * FMUs step in the order declared (Gauss-Seidel). Prints "key value" lines: steps, time_s,
- * cpu_s, peak_rss_kb, output ID VR VALUE. Exit 0, or 2 with the FMU's message on a failure. */
+ * cpu_s, peak_rss_kb, output ID VR VALUE. Exit 0, or 2 with the FMU's message on a failure.
+ * Built natively, for Windows (run under wine) and for aarch64 (under qemu-user) alike. */
 #define _POSIX_C_SOURCE 200809L
 #include <math.h>
 #include <stdio.h>
@@ -49,7 +52,7 @@ typedef struct {
     double step, start;
     long n_steps;
     int accumulate;
-    long states_every, progress_every;
+    long states_every, progress_every, record_every;
     int finish_reset;
 } Config;
 
@@ -117,6 +120,8 @@ static void read_config(const char *path, Config *cfg) {
             cfg->states_every = strtol(a, NULL, 10);
         } else if (strcmp(word, "progress") == 0 && k == 2) {
             cfg->progress_every = strtol(a, NULL, 10);
+        } else if (strcmp(word, "record") == 0 && k == 2) {
+            cfg->record_every = strtol(a, NULL, 10);
         } else if (strcmp(word, "finish") == 0 && k == 2) {
             cfg->finish_reset = strcmp(a, "reset") == 0;
         } else {
@@ -201,12 +206,23 @@ static void step_all(double t, double h) {
     }
 }
 
+static void record(long steps) {
+    printf("sample %ld", steps);
+    for (int o = 0; o < cfg.n_outputs; o++) {
+        double value;
+        CHECK(cfg.outputs[o].fmu, h_get_real(&insts[cfg.outputs[o].fmu], &cfg.outputs[o].vr, 1, &value, 1), "get");
+        printf(" %.17g", value);
+    }
+    printf("\n");
+}
+
 static double run(long n_steps) {
     double t_acc = cfg.start, t = cfg.start;
     for (long k = 0; k < n_steps; k++) {
         t = cfg.accumulate ? t_acc : cfg.start + (double)k * cfg.step;
         step_all(t, cfg.step);
         t_acc += cfg.step;
+        if (cfg.record_every > 0 && (k + 1) % cfg.record_every == 0) record(k + 1);
         if (cfg.states_every > 0 && (k + 1) % cfg.states_every == 0)
             for (int i = 0; i < cfg.n_fmus; i++) state_round_trip(i);
         if (cfg.progress_every > 0 && (k + 1) % cfg.progress_every == 0)
