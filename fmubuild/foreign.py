@@ -107,8 +107,9 @@ def runner_for(target: Platform, work_dir: str | Path) -> Runner:
             raise BuildError("wine64 is not installed (Debian: apt-get install wine64; `make tools` installs it); "
                              "its loader is /usr/lib/wine/wine64")
         # a prefix of its own, no Mono or Gecko installer, no debug chatter, no display needed
-        env = {"WINEPREFIX": str(Path(work_dir).resolve() / "wineprefix"), "WINEDEBUG": "-all",
-               "WINEDLLOVERRIDES": "mscoree,mshtml=", "DISPLAY": ""}
+        prefix = Path(work_dir).resolve() / "wineprefix"
+        prefix.mkdir(parents=True, exist_ok=True)  # wine fills it on the first run
+        env = {"WINEPREFIX": str(prefix), "WINEDEBUG": "-all", "WINEDLLOVERRIDES": "mscoree,mshtml=", "DISPLAY": ""}
         # the server (and wine's services) kept up between the runs, which then start in
         # milliseconds instead of seconds; it ends 30 s after the last run, or at close()
         _wineserver(env, f"-p{WINESERVER_LINGER_S}")

@@ -36,6 +36,7 @@ from controller.design import DesignSettings
 from cosim.cluster import cluster_client
 from fmubuild.build import build_all, build_model, design_file_models
 from fmubuild.design_file import write_design_file
+from fmubuild.platforms import default_platforms
 from fmubuild.variables import discover_models
 from identification.identify import IdentificationSettings, identify, identify_compensated
 from models.suspension import SYSTEM_FILE, write_system_files
@@ -76,8 +77,9 @@ def run_main_job(out_dir: str | Path, identification: IdentificationSettings = I
     with progress.stage("build") as stage:
         takes_design = design_file_models()  # built once the design exists
         fixed = [m for m in discover_models() if m not in takes_design]
-        stage.note(f"{', '.join(fixed)}, FMI 2 and 3")
-        build_all(fmus, models=fixed)
+        platforms = default_platforms()[0]  # what ships: every platform whose compiler is installed here
+        stage.note(f"{', '.join(fixed)}, FMI 2 and 3, for {', '.join(p.name for p in platforms)}")
+        build_all(fmus, models=fixed, platforms=platforms)
         stage.summary = f"{', '.join(fixed)} (FMI 2 and 3) in {fmus}"
     plant = fmus / "fmi2" / "BoomPlant.fmu"
 
@@ -140,7 +142,7 @@ def run_main_job(out_dir: str | Path, identification: IdentificationSettings = I
         chosen = results[shipped]
         shutil.copy(chosen.design_path, out / "design.json")
         for model in takes_design:
-            build_model(model, fmus, design_file=out / "design.json")
+            build_model(model, fmus, design_file=out / "design.json", platforms=platforms)
         write_system_files(fmus, (2, 3))
         shutil.copy(fmus / "fmi2" / SYSTEM_FILE, out / SYSTEM_FILE)
         for key, variant in results.items():

@@ -23,6 +23,7 @@ from common.errors import BuildError
 from fmubuild.foreign import runner_for
 from fmubuild.harness import FmuBinary, compile_tool, hex_double, run_abuse
 from fmubuild.platforms import PLATFORMS, compiler_for, native_platform
+from sprayboom.build_command import main as build_main
 from models.platform_runs import closed_loop, relative_differences
 from tests.fmi_raw import SerializedState
 from tests.test_fmu_abuse import AMPLITUDE, BAD_STEPS, MODELS, _crafted
@@ -223,3 +224,62 @@ def test_the_abuse_checker_runs_natively_and_reports_a_wrong_expectation(c_tools
     # the zero step is refused, but with another message
     assert wrong.returncode == 1 and wrong.report["failures"] == 3, wrong.stdout
     assert "status 0, not Error" in wrong.stdout and "does not say \"a message it never gives\"" in wrong.stdout
+
+
+# ---------------------------------------------------------------------------------------------
+# choosing the platforms
+# ---------------------------------------------------------------------------------------------
+
+
+def test_the_default_build_skips_a_platform_without_its_compiler_and_says_why(tmp_path, monkeypatch, capsys):
+    which = shutil.which
+    cross = {t.cross_compiler for t in PLATFORMS.values()}  # none of them to be found
+    monkeypatch.setattr(shutil, "which", lambda name: None if name in cross else which(name))
+    assert build_main(["--out", str(tmp_path / "out"), "--model", "Tractor", "--fmi-version", "2"]) == 0
+    out = capsys.readouterr().out
+    assert "platforms: x86_64-linux\n" in out
+    assert ("skipped x86_64-windows: its compiler x86_64-w64-mingw32-gcc is not installed "
+            "(Debian: apt-get install gcc-mingw-w64-x86-64") in out
+    assert "skipped aarch64-linux: its compiler aarch64-linux-gnu-gcc is not installed" in out
+    assert "skipped x86_64-darwin: no cross compiler for macOS is packaged here" in out
+    assert {n for n in _names(tmp_path / "out" / "fmi2" / "Tractor.fmu") if n.startswith("binaries/")} == {
+        "binaries/linux64/Tractor.so"}
+    # named explicitly, a platform without its compiler stops the build
+    assert build_main(["--out", str(tmp_path / "x"), "--model", "Tractor", "--platforms",
+                       "x86_64-linux,x86_64-windows"]) == 1
+    assert "x86_64-windows: its compiler x86_64-w64-mingw32-gcc is not installed" in capsys.readouterr().err
+    assert not (tmp_path / "x").exists()
+
+
+@pytest.mark.parametrize("platforms, versions, words", [
+    ("x86_64-nonsense", ["2", "3"], "unknown platform 'x86_64-nonsense' (platforms: x86_64-linux, x86_64-windows"),
+    ("aarch64-darwin", ["3"], "no cross compiler for macOS is packaged here; on a Mac, `python build_fmu.py"),
+    ("aarch64-linux", ["2"], "FMI 2: none of the platforms aarch64-linux has an FMI 2 binaries folder"),
+])
+def test_platforms_that_cannot_be_built_are_refused_by_name(tmp_path, capsys, platforms, versions, words):
+    if platforms == "aarch64-linux":
+        _built(platforms)
+    args = ["--out", str(tmp_path), "--model", "Track", "--platforms", platforms]
+    for v in versions:
+        args += ["--fmi-version", v]
+    assert build_main(args) == 1
+    assert words in capsys.readouterr().err
+    assert not list(tmp_path.rglob("*.fmu"))
+
+
+def test_a_compiler_for_another_platform_is_not_taken_for_this_one(tmp_path, monkeypatch, capsys):
+    """The issue's first attempt: CC=x86_64-w64-mingw32-gcc packed a DLL as binaries/linux64/*.so."""
+    _built("x86_64-windows")
+    monkeypatch.setenv("CC", shutil.which("x86_64-w64-mingw32-gcc"))
+    assert build_main(["--out", str(tmp_path), "--model", "Track", "--platforms", "x86_64-linux"]) == 1
+    assert "builds for x86_64-w64-mingw32, not for x86_64-linux" in capsys.readouterr().err
+
+
+def test_only_the_platforms_named_are_built(tmp_path, capsys):
+    _built("aarch64-linux")
+    assert build_main(["--out", str(tmp_path), "--model", "Track", "--platforms", "aarch64-linux,x86_64-linux"]) == 0
+    assert "platforms: aarch64-linux, x86_64-linux" in capsys.readouterr().out
+    fmi2, fmi3 = (_names(tmp_path / f"fmi{v}" / "Track.fmu") for v in (2, 3))
+    assert {n for n in fmi2 if n.startswith("binaries/")} == {"binaries/linux64/Track.so"}
+    assert {n for n in fmi3 if n.startswith("binaries/")} == {"binaries/aarch64-linux/Track.so",
+                                                              "binaries/x86_64-linux/Track.so"}
