@@ -20,7 +20,7 @@ import pytest
 from fmpy.util import fmu_info
 
 from common.errors import BuildError
-from fmubuild.foreign import runner_for
+from fmubuild.foreign import Runner, runner_for
 from fmubuild.harness import FmuBinary, compile_tool, hex_double, run_abuse
 from fmubuild.platforms import PLATFORMS, compiler_for, native_platform
 from sprayboom.build_command import main as build_main
@@ -283,3 +283,17 @@ def test_only_the_platforms_named_are_built(tmp_path, capsys):
     assert {n for n in fmi2 if n.startswith("binaries/")} == {"binaries/linux64/Track.so"}
     assert {n for n in fmi3 if n.startswith("binaries/")} == {"binaries/aarch64-linux/Track.so",
                                                               "binaries/x86_64-linux/Track.so"}
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("model, version", [("BoomPlant", 2), ("Track", 3)])
+def test_the_abuse_checker_under_memcheck_has_no_error_and_no_leak(c_tools, raw_fmu, fmu, model, version, tmp_path):
+    """The checker and the FMU natively under valgrind: its NULL arguments, bad steps and crafted
+    states (the Track's carry its profile) leave no memory error and no leak."""
+    from fmubuild.harness import VALGRIND_MEMCHECK, valgrind
+
+    memcheck = Runner(native_platform(), (valgrind(), *VALGRIND_MEMCHECK))
+    result, _ = _abuse((native_platform(), memcheck, c_tools["fmu_abuse"]), raw_fmu, fmu, model, version, tmp_path)
+    assert result.returncode == 0 and result.report["failures"] == 0, result.stdout[-3000:] + result.stderr[-3000:]
+    assert "ERROR SUMMARY: 0 errors from 0 contexts" in result.stderr, result.stderr[-3000:]
+    assert "All heap blocks were freed -- no leaks are possible" in result.stderr, result.stderr[-3000:]

@@ -69,3 +69,19 @@ def test_the_fuzzer_on_sanitized_fmus_finds_nothing_and_no_leak(sanitized, model
     found = findings(run.stderr)
     assert not found, "\n".join(found[:20]) + "\n" + run.stderr[-6000:]
     assert run.returncode == 0 and run.report["violations"] == 0, run.stderr[-4000:]
+
+
+@pytest.mark.parametrize("model, version", [("BoomPlant", 3), ("Track", 2)])
+def test_the_abuse_checker_on_sanitized_fmus_finds_nothing_and_no_leak(sanitized, raw_fmu, model, version, tmp_path):
+    """fmu_abuse.c, the abuse subset that runs on the Windows and aarch64 builds, instrumented itself."""
+    from fmubuild.foreign import Runner
+    from fmubuild.platforms import native_platform
+    from tests.test_cross_platform import _abuse
+
+    fmus, tools = sanitized
+    runner = Runner(native_platform(), env={"ASAN_OPTIONS": "detect_leaks=1", "UBSAN_OPTIONS": "print_stacktrace=1"})
+    result, _ = _abuse((native_platform(), runner, tools["fmu_abuse"]), raw_fmu,
+                       lambda m, v: fmus / f"fmi{v}" / f"{m}.fmu", model, version, tmp_path)
+    found = findings(result.stderr)
+    assert not found, "\n".join(found[:20]) + "\n" + result.stderr[-6000:]
+    assert result.returncode == 0 and result.report["failures"] == 0, result.stdout[-3000:] + result.stderr[-3000:]

@@ -62,7 +62,7 @@ static int drive(Inst *inst, int k0, int n, double out[][MAX_VARS]) {
             if (h_set_real(inst, &inputs[i], 1, &u, 1) != H_OK) return -1;
         }
         if (h_do_step(inst, t, H) > H_WARNING) return -1;
-        double y[MAX_VARS];
+        double y[MAX_VARS] = {0}; /* whole rows are compared: no undefined tail */
         if (n_outputs && h_get_real(inst, outputs, (size_t)n_outputs, y, (size_t)n_outputs) != H_OK) return -1;
         for (int i = 0; i < n_outputs; i++)
             if (!isfinite(y[i])) return -1;
