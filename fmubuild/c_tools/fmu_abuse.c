@@ -117,22 +117,15 @@ static void null_arguments(void) {
     }
     const char *words = "NULL array for 3 value references";
     const int v2 = lib.version == 2;
-    REFUSED("get real NULL", v2 ? lib.get_real2(inst.c, NULL, 3, NULL)
-                                  : lib.get_real3(inst.c, NULL, 3, NULL, 3), words);
-    REFUSED("set real NULL", v2 ? lib.set_real2(inst.c, NULL, 3, NULL)
-                                  : lib.set_real3(inst.c, NULL, 3, NULL, 3), words);
-    REFUSED("get int NULL", v2 ? lib.get_int2(inst.c, NULL, 3, NULL)
-                                  : lib.get_int3(inst.c, NULL, 3, NULL, 3), words);
-    REFUSED("set int NULL", v2 ? lib.set_int2(inst.c, NULL, 3, NULL)
-                                  : lib.set_int3(inst.c, NULL, 3, NULL, 3), words);
-    REFUSED("get bool NULL", v2 ? lib.get_bool2(inst.c, NULL, 3, NULL)
-                                  : lib.get_bool3(inst.c, NULL, 3, NULL, 3), words);
-    REFUSED("set bool NULL", v2 ? lib.set_bool2(inst.c, NULL, 3, NULL)
-                                  : lib.set_bool3(inst.c, NULL, 3, NULL, 3), words);
-    REFUSED("get string NULL", v2 ? lib.get_string2(inst.c, NULL, 3, NULL)
-                                  : lib.get_string3(inst.c, NULL, 3, NULL, 3), words);
-    REFUSED("set string NULL", v2 ? lib.set_string2(inst.c, NULL, 3, NULL)
-                                  : lib.set_string3(inst.c, NULL, 3, NULL, 3), words);
+    /* a getter and a setter of one type, FMI 2 or FMI 3 */
+#define NULL_PAIR(type, get2, set2, get3, set3)                                                              \
+    REFUSED("get " type " NULL", v2 ? lib.get2(inst.c, NULL, 3, NULL) : lib.get3(inst.c, NULL, 3, NULL, 3), words); \
+    REFUSED("set " type " NULL", v2 ? lib.set2(inst.c, NULL, 3, NULL) : lib.set3(inst.c, NULL, 3, NULL, 3), words)
+    NULL_PAIR("real", get_real2, set_real2, get_real3, set_real3);
+    NULL_PAIR("int", get_int2, set_int2, get_int3, set_int3);
+    NULL_PAIR("bool", get_bool2, set_bool2, get_bool3, set_bool3);
+    NULL_PAIR("string", get_string2, set_string2, get_string3, set_string3);
+#undef NULL_PAIR
     if (!v2) {
         REFUSED("get int64 NULL", lib.get_int64_3(inst.c, NULL, 3, NULL, 3), words);
         REFUSED("set int64 NULL", lib.set_int64_3(inst.c, NULL, 3, NULL, 3), words);
