@@ -297,3 +297,18 @@ def test_the_abuse_checker_under_memcheck_has_no_error_and_no_leak(c_tools, raw_
     assert result.returncode == 0 and result.report["failures"] == 0, result.stdout[-3000:] + result.stderr[-3000:]
     assert "ERROR SUMMARY: 0 errors from 0 contexts" in result.stderr, result.stderr[-3000:]
     assert "All heap blocks were freed -- no leaks are possible" in result.stderr, result.stderr[-3000:]
+
+
+def test_without_wine_or_qemu_the_runner_says_how_to_install_them(tmp_path, monkeypatch):
+    """What the foreign tests skip with where the emulators are missing."""
+    from fmubuild import foreign
+
+    hidden = {*foreign.WINE_LOADERS, "qemu-aarch64", "qemu-aarch64-static"}
+    which = shutil.which
+    monkeypatch.setattr(shutil, "which", lambda name: None if name in hidden else which(name))
+    with pytest.raises(BuildError, match=re.escape("wine64 is not installed (Debian: apt-get install wine64; "
+                                                   "`make tools` installs it)")):
+        runner_for(PLATFORMS["x86_64-windows"], tmp_path)
+    with pytest.raises(BuildError, match=re.escape("qemu-user is not installed (Debian: apt-get install qemu-user")):
+        runner_for(PLATFORMS["aarch64-linux"], tmp_path)
+    assert runner_for(native_platform(), tmp_path).prefix == ()
