@@ -278,7 +278,9 @@ def test_a_compiler_for_another_platform_is_not_taken_for_this_one(tmp_path, mon
 def test_only_the_platforms_named_are_built(tmp_path, capsys):
     _built("aarch64-linux")
     assert build_main(["--out", str(tmp_path), "--model", "Track", "--platforms", "aarch64-linux,x86_64-linux"]) == 0
-    assert "platforms: aarch64-linux, x86_64-linux" in capsys.readouterr().out
+    out = capsys.readouterr().out
+    assert "platforms: aarch64-linux, x86_64-linux" in out
+    assert "aarch64-linux: in the FMI 3 FMUs only (FMI 2.0 defines no platform name for 64-bit ARM" in out
     fmi2, fmi3 = (_names(tmp_path / f"fmi{v}" / "Track.fmu") for v in (2, 3))
     assert {n for n in fmi2 if n.startswith("binaries/")} == {"binaries/linux64/Track.so"}
     assert {n for n in fmi3 if n.startswith("binaries/")} == {"binaries/aarch64-linux/Track.so",
@@ -312,3 +314,16 @@ def test_without_wine_or_qemu_the_runner_says_how_to_install_them(tmp_path, monk
     with pytest.raises(BuildError, match=re.escape("qemu-user is not installed (Debian: apt-get install qemu-user")):
         runner_for(PLATFORMS["aarch64-linux"], tmp_path)
     assert runner_for(native_platform(), tmp_path).prefix == ()
+
+
+def test_the_controller_rebuilt_from_a_design_file_carries_every_platform(tmp_path):
+    from fmubuild.variables import fmu_src_dir
+
+    _built("x86_64-windows")
+    _built("aarch64-linux")
+    design = fmu_src_dir() / "BoomController" / "default_design.json"
+    assert build_main(["--out", str(tmp_path), "--model", "BoomController", "--controller", str(design)]) == 0
+    assert {"binaries/linux64/BoomController.so", "binaries/win64/BoomController.dll"} <= _names(
+        tmp_path / "fmi2" / "BoomController.fmu")
+    assert {"binaries/x86_64-linux/BoomController.so", "binaries/x86_64-windows/BoomController.dll",
+            "binaries/aarch64-linux/BoomController.so"} <= _names(tmp_path / "fmi3" / "BoomController.fmu")
