@@ -227,7 +227,7 @@ def _digest(data: bytes) -> str:
 
 
 def _resolve(folder: Path, layout: Mapping[str, str], profiles: str) -> SampleFiles:
-    return SampleFiles({m: folder / p for m, p in layout.items()}, folder / profiles)
+    return SampleFiles({m: folder / p for m, p in layout.items()}, folder / profiles, folder / "generated-tracks")
 
 
 def _off_task(folder: Path, layout: Mapping[str, str], profiles: str, sample: Sample, duration_s: float,

@@ -21,7 +21,9 @@ run too (from its per-second sums), so that the two are compared over the same s
 
 from __future__ import annotations
 
+import hashlib
 import math
+import os
 import tempfile
 import time
 from dataclasses import dataclass
@@ -59,6 +61,9 @@ class SampleFiles:
 
     fmus: Mapping[str, Path]
     profiles: Path
+    #: a folder to keep the generated ISO tracks in, so that a sample's runs on one worker
+    #: generate its track once (None: each run generates it into a temporary folder)
+    tracks: Path | None = None
 
     @classmethod
     def of(cls, root: "str | Path | SampleFiles") -> "SampleFiles":
@@ -201,6 +206,19 @@ def _limits(files: SampleFiles, sample: Sample) -> Limits:
                   value("BoomController.u_max", controller))
 
 
+def _iso_profile(spec: TrackSpec, folder: Path) -> Path:
+    """The CSV profile of an ISO track in ``folder``, written there once (under the spec's
+    digest; written whole, then renamed)."""
+    digest = hashlib.sha256(repr(spec).encode()).hexdigest()[:20]
+    path = folder / f"{spec.name}-{digest}.csv"
+    if not path.is_file():
+        folder.mkdir(parents=True, exist_ok=True)
+        partial = path.with_name(f"{path.name}.{os.getpid()}.part")
+        write_profile_csv(partial, generate_track(spec))
+        os.replace(partial, path)
+    return path
+
+
 def _simulate(files: SampleFiles, sample: Sample, duration_s: float, step_s: float, enabled: bool,
               monitor: StabilityMonitor | None = None) -> np.ndarray:
     """One run of the sample's system, the controller on or off."""
@@ -211,10 +229,11 @@ def _simulate(files: SampleFiles, sample: Sample, duration_s: float, step_s: flo
             track = BUILTIN_NAMES[sample.track]
         else:
             track = 0
-            profile = files.profiles / sample.profile if kind == "csv" else Path(tmp) / "track.csv"
-            if kind == "iso":
+            if kind == "csv":
+                profile = files.profiles / sample.profile
+            else:
                 spec = iso_track(ISO_NAMES[sample.track], sample.seed, sample.speed_m_s, sample.speed_m_s * duration_s)
-                write_profile_csv(profile, generate_track(spec))
+                profile = _iso_profile(spec, Path(tmp) if files.tracks is None else files.tracks)
             parameters["Track.profile"] = str(profile)
         system = boom_suspension(files.profiles, FMI_VERSION, track=track, speed_m_s=sample.speed_m_s,
                                  controller_enabled=enabled, parameters=parameters, fmus=files.fmus)

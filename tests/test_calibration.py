@@ -5,6 +5,10 @@ The designs are those the main job judged: its designs at the betas of gates (a)
 tests/data/gates_a_b/ (written by ``sprayboom run``, see their provenance), and the full
 dead-band compensation of the design-gates issue (studies/calibration_data/). The controller-off
 runs are made once for the module and serve every control, as in gate (c).
+
+Every control runs on all 40 samples but the two scaled by a tenth, which run to their end (a
+stable run cannot stop early): here they run on the first ten samples, every track twice, to
+keep the suite's time; the main job runs them on all 40 and tables them in acceptance.md.
 """
 
 from __future__ import annotations
@@ -24,6 +28,8 @@ pytestmark = pytest.mark.slow
 
 DATA = Path(__file__).resolve().parent / "data" / "gates_a_b"
 MONTE = MonteCarloSettings()  # the main job's: 40 samples, seed 2026, 600 s
+#: The samples the negative controls scaled by a tenth run on here (module docstring).
+TENTH_SAMPLES = list(range(10))
 
 
 @pytest.fixture(scope="module")
@@ -65,7 +71,8 @@ def test_every_controller_off_run_judged_as_the_on_run_is_stable(off_runs):
 @pytest.mark.parametrize("variant", ["without_compensation", "with_compensation"])
 def test_each_design_with_its_output_scaled_by_a_tenth_is_stable_in_every_sample(campaign, off_runs, client, variant):
     design = scaled_design(read_design_file(DATA / f"{variant}.json"), NEGATIVE_SCALE, "the test")
-    table = run_control(campaign, off_runs, client, design, f"tenth_{variant}")
+    table = run_control(campaign, off_runs, client, design, f"tenth_{variant}", TENTH_SAMPLES)
+    assert sorted({r["track"] for r in table.rows}) == sorted(MONTE.tracks)
     assert [(r["sample"], r["stability_reason"]) for r in table.rows if not r["stable"]] == []
 
 

@@ -85,13 +85,18 @@ def test_committed_default_design_is_the_pipelines(plant_fmu, tmp_path):
     prov = committed.provenance
     assert prov.get("status") != "placeholder" and "acceptance" in prov and prov["variant"] in (
         "with_compensation", "without_compensation")
-    if committed.friction_compensation is not None:
-        ident = identify_compensated(plant_fmu(2), tmp_path / "rig", IdentificationSettings())
-        assert ident.deadband.extend_m == pytest.approx(committed.friction_compensation.deadband_extend, rel=1e-6)
-        assert ident.deadband.retract_m == pytest.approx(committed.friction_compensation.deadband_retract, rel=1e-6)
+    if committed.friction_compensation is not None:  # as the main job: safe over gate (c)'s box
+        from studies.acceptance import plant_box
+
+        box = {k.split(".", 1)[1]: r for k, r in plant_box().items() if k.startswith("BoomPlant.")}
+        ident = identify_compensated(plant_fmu(2), tmp_path / "rig", IdentificationSettings(), box=box)
+        inverse = ident.compensation
+        assert inverse.deadband_extend == pytest.approx(committed.friction_compensation.deadband_extend, rel=1e-6)
+        assert inverse.deadband_retract == pytest.approx(committed.friction_compensation.deadband_retract, rel=1e-6)
     else:
         ident = identify(plant_fmu(2), IdentificationSettings())
-    fresh = design_controller(ident, DesignSettings(beta=tuple(prov["settings"]["beta"]))).design_file
+    betas = tuple(prov[channel]["beta"] for channel in ("translation", "rotation"))  # the gates' betas
+    fresh = design_controller(ident, DesignSettings(beta=betas)).design_file
     z = np.exp(2j * np.pi * np.geomspace(0.05, 50.0, 60) * committed.Ts)
 
     def response(d):
