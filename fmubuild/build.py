@@ -28,7 +28,7 @@ from fmubuild.model_description import (build_description, fmi2_model_descriptio
                                         variables_html)
 from fmubuild.variables import ModelTable, discover_models, fmu_src_dir, model_header, parse_model_table, table_path
 
-COMMON_FILES = ("fmu_core.c", "fmu_core.h", "fmu_variables.h")
+COMMON_FILES = ("fmu_core.c", "fmu_values.c", "fmu_state.c", "fmu_me.c", "fmu_core.h", "fmu_internal.h", "fmu_variables.h")
 API_FILE = {2: "fmi2_api.c", 3: "fmi3_api.c"}
 PLATFORM_DIR = {2: "linux64", 3: "x86_64-linux"}
 FMI_VERSIONS = (2, 3)

@@ -1,8 +1,10 @@
 """Generate a model's C variable layer (model_variables.h and .c) from its table.
 
-The header defines ``ModelVariables`` (one field per FMI variable), the value references and the
-log categories (:mod:`fmubuild.log_categories`); the source holds the variable table the shared
-FMI layer searches, the default values and the category names.
+The header defines ``ModelVariables`` (one field per FMI variable), the value references, the
+continuous states and event indicators of Model Exchange (their count, indices ``STATE_<name>``
+and first value reference) and the log categories (:mod:`fmubuild.log_categories`); the source
+holds the variable table the shared FMI layer searches, the default values, the states' names
+and nominals, and the category names.
 """
 
 from __future__ import annotations
@@ -67,6 +69,13 @@ def generate_header(table: ModelTable, token: str) -> str:
         *categories,
         f"#define FMU_N_LOG_CATEGORIES {len(LOG_CATEGORIES)}",
         "",
+        "/* Model Exchange: the continuous states (index STATE_<name> in the state vector) and event",
+        " * indicators; value references from MODEL_VR_STATES: states, derivatives, indicators. */",
+        f"#define MODEL_N_STATES {len(table.states)}",
+        f"#define MODEL_N_EVENT_INDICATORS {len(table.event_indicators)}",
+        f"#define MODEL_VR_STATES {table.first_state_vr}u",
+        *[f"#define STATE_{st.name} {k}" for k, st in enumerate(table.states)],
+        "",
         "/* Files of the FMU's resources folder, in the order of the table's [model] resources. */",
         f"#define MODEL_N_RESOURCES {len(table.resources)}",
         "",
@@ -79,6 +88,9 @@ def generate_header(table: ModelTable, token: str) -> str:
         "extern const VariableInfo model_variable_table[N_MODEL_VARIABLES];",
         "extern const ModelVariables model_defaults;",
         "extern const char *const fmu_log_category_names[FMU_N_LOG_CATEGORIES];",
+        "extern const double model_state_nominals[MODEL_N_STATES + 1];",
+        "extern const char *const model_state_names[MODEL_N_STATES + 1]; /* NULL-terminated */",
+        "extern const char *const model_indicator_names[MODEL_N_EVENT_INDICATORS + 1]; /* NULL-terminated */",
         "extern const char *const model_resource_names[MODEL_N_RESOURCES + 1]; /* NULL-terminated */",
         "",
         "#endif",
@@ -130,6 +142,21 @@ def generate_source(table: ModelTable) -> str:
         "",
         "const char *const fmu_log_category_names[FMU_N_LOG_CATEGORIES] = {",
         *[f"    {_c_string(name)}," for name in LOG_CATEGORIES],
+        "};",
+        "",
+        "const double model_state_nominals[MODEL_N_STATES + 1] = {",
+        *[f"    {st.nominal!r}," for st in table.states],
+        "    0.0,",
+        "};",
+        "",
+        "const char *const model_state_names[MODEL_N_STATES + 1] = {",
+        *[f"    {_c_string(st.name)}," for st in table.states],
+        "    NULL,",
+        "};",
+        "",
+        "const char *const model_indicator_names[MODEL_N_EVENT_INDICATORS + 1] = {",
+        *[f"    {_c_string(e.name)}," for e in table.event_indicators],
+        "    NULL,",
         "};",
         "",
         "const char *const model_resource_names[MODEL_N_RESOURCES + 1] = {",

@@ -3,7 +3,11 @@ all generated from one variable table.
 
 Both versions get the same content: units with the display units the variables use
 (:mod:`fmubuild.units`), the Enumeration types of the table (TypeDefinitions), the copyright and
-licence of the project (:mod:`fmubuild.legal`), and per variable its unit and display unit.
+licence of the project (:mod:`fmubuild.legal`), and per variable its unit and display unit. Every
+FMU offers Model Exchange beside co-simulation: the table's continuous states, their derivatives
+``der(<name>)`` and its event indicators are local variables after the others, and the
+ModelStructure lists the derivatives (with the dependencies the table declares) and the initial
+unknowns; outputs are declared to depend on their inputs and on the states.
 """
 
 from __future__ import annotations
@@ -16,7 +20,7 @@ from common.values import format_value
 from fmubuild.legal import project_license
 from fmubuild.log_categories import LOG_CATEGORIES
 from fmubuild.units import DISPLAY_UNITS, UNITS
-from fmubuild.variables import ModelTable, Variable
+from fmubuild.variables import ContinuousState, ModelTable, Variable
 
 GENERATION_TOOL = "sprayboom build_fmu.py"
 _FMI2_TYPES = {"Float64": "Real", "Int32": "Integer", "Boolean": "Boolean", "String": "String",
@@ -41,7 +45,8 @@ def _description(v: Variable) -> str:
 
 
 def _units(parent: ET.Element, table: ModelTable) -> None:
-    used = sorted({v.unit for v in table.variables if v.unit} | {"s"})
+    used = sorted({v.unit for v in table.variables if v.unit} | {"s"} | {st.unit for st in table.states}
+                  | {st.derivative_unit for st in table.states})
     shown = {(v.unit, v.display_unit) for v in table.variables if v.display_unit}
     defs = ET.SubElement(parent, "UnitDefinitions")
     for name in used:
@@ -130,8 +135,49 @@ def _root(version: str, table: ModelTable, token: str, package_version: str, gen
         "variableNamingConvention": "structured",
     }
     if version == "2.0":
-        attrs["numberOfEventIndicators"] = "0"
+        attrs["numberOfEventIndicators"] = str(len(table.event_indicators))
     return ET.Element("fmiModelDescription", attrs)
+
+
+def _state_description(st: ContinuousState) -> str:
+    return f"{st.description} (continuous state; nominal {st.nominal:g} {st.unit}: {st.source})"
+
+
+def _me_variables(table: ModelTable) -> list[tuple[str, int, str, dict[str, str]]]:
+    """The variables Model Exchange adds, in value-reference order: (name, value reference,
+    description, attributes of the type element, ``derivative`` naming its state's position)."""
+    out = []
+    for k, st in enumerate(table.states):
+        out.append((st.name, table.state_value_reference(k), _state_description(st),
+                    {"unit": st.unit, "nominal": _number(st.nominal)}))
+    for k, st in enumerate(table.states):
+        out.append((st.derivative_name, table.derivative_value_reference(k), f"Time derivative of {st.name}",
+                    {"unit": st.derivative_unit, "derivative": str(k)}))
+    for k, e in enumerate(table.event_indicators):
+        out.append((e.name, table.indicator_value_reference(k), f"Event indicator: {e.description}", {}))
+    return out
+
+
+def _me_capabilities(version: str, table: ModelTable) -> dict[str, str]:
+    common = {"modelIdentifier": table.name, "needsExecutionTool": "false",
+              "canBeInstantiatedOnlyOncePerProcess": "false"}
+    if version == "2.0":
+        return {**common, "completedIntegratorStepNotNeeded": "false", "canNotUseMemoryManagementFunctions": "true",
+                "canGetAndSetFMUstate": "true", "canSerializeFMUstate": "true",
+                "providesDirectionalDerivative": "false"}
+    return {**common, "canGetAndSetFMUState": "true", "canSerializeFMUState": "true",
+            "providesDirectionalDerivatives": "false", "providesAdjointDerivatives": "false",
+            "needsCompletedIntegratorStep": "true", "providesEvaluateDiscreteStates": "false"}
+
+
+def _output_dependencies(table: ModelTable, v: Variable, ref) -> str:
+    """An output's knowns: the inputs its table names and, in Model Exchange, every state."""
+    return " ".join([str(ref(d)) for d in v.depends_on] + [str(ref(st.name)) for st in table.states])
+
+
+def _derivative_dependencies(table: ModelTable, st: ContinuousState, ref) -> dict[str, str]:
+    """``dependencies`` as the table declares them; without a declaration none (all knowns)."""
+    return {} if st.depends_on is None else {"dependencies": " ".join(str(ref(d)) for d in st.depends_on)}
 
 
 def _serialize(root: ET.Element) -> str:
@@ -144,6 +190,10 @@ def fmi2_model_description(table: ModelTable, token: str, source_files: list[str
     """modelDescription.xml for FMI 2.0 co-simulation; arrays become scalar elements ``A[i,j]``."""
     generated = generated or datetime.now(timezone.utc)
     root = _root("2.0", table, token, package_version, generated)
+    me = ET.SubElement(root, "ModelExchange", _me_capabilities("2.0", table))
+    me_files = ET.SubElement(me, "SourceFiles")
+    for name in source_files:
+        ET.SubElement(me_files, "File", name=name)
     cs = ET.SubElement(root, "CoSimulation", {
         "modelIdentifier": table.name,
         "needsExecutionTool": "false",
@@ -179,18 +229,33 @@ def fmi2_model_description(table: ModelTable, token: str, source_files: list[str
             type_attrs.update(_range_attributes(v))
             ET.SubElement(sv, _FMI2_TYPES[v.type], type_attrs)
             index[element] = len(index) + 1
+    for name, vr, description, type_attrs in _me_variables(table):
+        sv = ET.SubElement(variables, "ScalarVariable", name=name, valueReference=str(vr), description=description,
+                           causality="local", variability="continuous")
+        if "derivative" in type_attrs:  # FMI 2 names the state by its one-based ScalarVariable index
+            type_attrs = {**type_attrs, "derivative": str(index[table.states[int(type_attrs["derivative"])].name])}
+        ET.SubElement(sv, "Real", type_attrs)
+        index[name] = len(index) + 1
     structure = ET.SubElement(root, "ModelStructure")
     outputs = [v for v in table.variables if v.causality == "output"]
+    ref = index.__getitem__
     if outputs:
         out = ET.SubElement(structure, "Outputs")
         for v in outputs:
-            deps = " ".join(str(index[d]) for d in v.depends_on)
+            deps = _output_dependencies(table, v, ref)
             for element in v.element_names():
                 ET.SubElement(out, "Unknown", index=str(index[element]), dependencies=deps)
+    if table.states:
+        ders = ET.SubElement(structure, "Derivatives")
+        for st in table.states:
+            ET.SubElement(ders, "Unknown", index=str(index[st.derivative_name]),
+                          **_derivative_dependencies(table, st, ref))
+    unknowns = [e for v in outputs for e in v.element_names()] + [st.name for st in table.states] + \
+        [st.derivative_name for st in table.states]
+    if unknowns:
         init = ET.SubElement(structure, "InitialUnknowns")
-        for v in outputs:
-            for element in v.element_names():
-                ET.SubElement(init, "Unknown", index=str(index[element]))
+        for name in sorted(unknowns, key=index.__getitem__):  # ascending index, as FMI 2 requires
+            ET.SubElement(init, "Unknown", index=str(index[name]))
     return _serialize(root)
 
 
@@ -199,6 +264,7 @@ def fmi3_model_description(table: ModelTable, token: str, package_version: str,
     """modelDescription.xml for FMI 3.0 co-simulation; arrays stay arrays with Dimension elements."""
     generated = generated or datetime.now(timezone.utc)
     root = _root("3.0", table, token, package_version, generated)
+    ET.SubElement(root, "ModelExchange", _me_capabilities("3.0", table))
     ET.SubElement(root, "CoSimulation", {
         "modelIdentifier": table.name,
         "canHandleVariableCommunicationStepSize": "true",
@@ -231,13 +297,29 @@ def fmi3_model_description(table: ModelTable, token: str, package_version: str,
             ET.SubElement(element, "Start", value=v.start)
         for d in v.dimensions:
             ET.SubElement(element, "Dimension", start=str(d))
+    for name, vr, description, type_attrs in _me_variables(table):
+        if "derivative" in type_attrs:  # FMI 3 names the state by its value reference
+            type_attrs = {**type_attrs, "derivative": str(table.state_value_reference(int(type_attrs["derivative"])))}
+        ET.SubElement(variables, "Float64", name=name, valueReference=str(vr), description=description,
+                      causality="local", variability="continuous", **type_attrs)
     structure = ET.SubElement(root, "ModelStructure")
+    vrs = {**table.value_references, **{st.name: table.state_value_reference(k) for k, st in enumerate(table.states)}}
+    ref = vrs.__getitem__
     outputs = [v for v in table.variables if v.causality == "output"]
     for v in outputs:
-        deps = " ".join(str(table.value_references[d]) for d in v.depends_on)
-        ET.SubElement(structure, "Output", valueReference=str(table.value_references[v.name]), dependencies=deps)
+        ET.SubElement(structure, "Output", valueReference=str(table.value_references[v.name]),
+                      dependencies=_output_dependencies(table, v, ref))
+    for k, st in enumerate(table.states):
+        ET.SubElement(structure, "ContinuousStateDerivative", valueReference=str(table.derivative_value_reference(k)),
+                      **_derivative_dependencies(table, st, ref))
     for v in outputs:
         ET.SubElement(structure, "InitialUnknown", valueReference=str(table.value_references[v.name]))
+    for k in range(len(table.states)):
+        ET.SubElement(structure, "InitialUnknown", valueReference=str(table.state_value_reference(k)))
+    for k in range(len(table.states)):
+        ET.SubElement(structure, "InitialUnknown", valueReference=str(table.derivative_value_reference(k)))
+    for k in range(len(table.event_indicators)):
+        ET.SubElement(structure, "EventIndicator", valueReference=str(table.indicator_value_reference(k)))
     return _serialize(root)
 
 

@@ -7,7 +7,15 @@ into the FMU) and ``design_file`` (a controller design file, in ``fmu_src/<Model
 array sizes and start values; :mod:`fmubuild.design_file`). A variable may name its
 ``display_unit`` (one of :data:`fmubuild.units.DISPLAY_UNITS` for its unit). An ``Enumeration``
 variable lists its ``items`` (``{name, value, description}``, values consecutive integers) and the
-name of its type (``declared_type``); it is stored as an Int32 in C. :func:`discover_models` lists the
+name of its type (``declared_type``); it is stored as an Int32 in C.
+
+For Model Exchange a table declares its continuous states in ``[states.<name>]``, in the order of
+the model's state vector (unit, ``nominal`` with its ``source``, description, and optionally
+``depends_on``: the states and inputs the state's derivative depends on; without it the
+derivative is declared to depend on all of them), and the places where its right-hand side
+switches in ``[event_indicators.<name>]`` (a description saying what changes sign). Both become
+local variables of modelDescription.xml (the states, ``der(<name>)`` and the indicators), with
+value references after the other variables. :func:`discover_models` lists the
 models, :func:`load_model_table` reads and checks a table; the XML generator, the C generator and
 the Python parameter sets all work from the result.
 """
@@ -34,6 +42,8 @@ _KEYS = {
 }
 _MODEL_KEYS = {"name", "description", "default_step", "default_stop_time", "sample_period", "resources",
                "design_file"}
+_STATE_KEYS = {"unit", "nominal", "description", "source", "depends_on"}
+_INDICATOR_KEYS = {"description"}
 _IDENTIFIER = re.compile(r"^[A-Za-z_][A-Za-z0-9_]*$")
 
 
@@ -91,6 +101,39 @@ class Variable:
 
 
 @dataclass(frozen=True)
+class ContinuousState:
+    """One continuous state of a model (Model Exchange), as declared in ``[states.<name>]``."""
+
+    name: str
+    unit: str
+    nominal: float
+    description: str
+    source: str
+    depends_on: tuple[str, ...] | None = None  # None: the derivative depends on every state and input
+
+    @property
+    def derivative_name(self) -> str:
+        return f"der({self.name})"
+
+    @property
+    def derivative_unit(self) -> str:
+        return derivative_unit(self.unit)
+
+
+@dataclass(frozen=True)
+class EventIndicator:
+    """One event indicator (Model Exchange): where the model's right-hand side switches."""
+
+    name: str
+    description: str
+
+
+def derivative_unit(unit: str) -> str:
+    """The unit of a time derivative: ``m`` -> ``m/s``, ``m/s`` -> ``m/s2``."""
+    return unit[:-2] + "/s2" if unit.endswith("/s") else unit + "/s"
+
+
+@dataclass(frozen=True)
 class ModelTable:
     """All variables of one model, with value references assigned in table order."""
 
@@ -105,6 +148,18 @@ class ModelTable:
     sizes: Mapping[str, int] = field(default_factory=dict)  # symbolic array dimensions
     resources: tuple[str, ...] = ()  # files of fmu_src/<Model>/resources/ packed into the FMU
     design_file: str | None = None  # default design file (in fmu_src/<Model>/) setting sizes and starts
+    states: tuple[ContinuousState, ...] = ()  # Model Exchange: the state vector, in order
+    event_indicators: tuple[EventIndicator, ...] = ()
+    first_state_vr: int = 0  # states, then their derivatives, then the indicators
+
+    def state_value_reference(self, k: int) -> int:
+        return self.first_state_vr + k
+
+    def derivative_value_reference(self, k: int) -> int:
+        return self.first_state_vr + len(self.states) + k
+
+    def indicator_value_reference(self, k: int) -> int:
+        return self.first_state_vr + 2 * len(self.states) + k
 
     def variable(self, name: str) -> Variable:
         """The variable called ``name``; KeyError naming the model otherwise."""
@@ -325,12 +380,12 @@ def parse_model_table(text: str, path: Path, sizes: Mapping[str, int] | None = N
     starts = starts or {}
     model = model_header(text, path)
     data = tomllib.loads(text)
-    extra = set(data) - set(_SECTIONS) - {"model"}
+    extra = set(data) - set(_SECTIONS) - {"model", "states", "event_indicators"}
     if extra:
         raise _fail(path, "top level", f"unknown section(s) {sorted(extra)}")
     variables: list[Variable] = []
     for section in data:
-        if section == "model":
+        if section in ("model", "states", "event_indicators"):
             continue
         for name, entry in data[section].items():
             variables.append(_variable(path, section, name, entry, sizes, starts))
@@ -353,6 +408,8 @@ def parse_model_table(text: str, path: Path, sizes: Mapping[str, int] | None = N
     for v in variables:
         vrs[v.name] = next_vr
         next_vr += v.count  # FMI 2 gives each element its own value reference
+    states = _states(path, data.get("states", {}), variables)
+    indicators = _indicators(path, data.get("event_indicators", {}), variables, states)
     return ModelTable(
         name=model["name"], description=" ".join(model.get("description", "").split()),
         variables=tuple(variables), path=path,
@@ -360,7 +417,58 @@ def parse_model_table(text: str, path: Path, sizes: Mapping[str, int] | None = N
         default_stop_time=float(model.get("default_stop_time", 10.0)),
         sample_period=model.get("sample_period"), value_references=vrs, sizes=dict(sizes),
         resources=tuple(model.get("resources", ())), design_file=model.get("design_file"),
+        states=states, event_indicators=indicators, first_state_vr=next_vr,
     )
+
+
+def _states(path: Path, section: Mapping[str, Any], variables: list[Variable]) -> tuple[ContinuousState, ...]:
+    """The checked ``[states]``: units, a positive nominal with its source, dependencies that name
+    states or inputs, names that are no other variable's."""
+    taken = {v.name for v in variables}
+    inputs = {v.name for v in variables if v.causality == "input"}
+    out = []
+    for name, entry in section.items():
+        where = f"[states.{name}]"
+        if not _IDENTIFIER.match(name) or name in taken:
+            raise _fail(path, where, "a state's name must be an identifier that no variable has")
+        unknown = set(entry) - _STATE_KEYS
+        if unknown:
+            raise _fail(path, where, f"unknown key(s) {sorted(unknown)}")
+        unit = entry.get("unit")
+        if unit not in UNITS or derivative_unit(unit) not in UNITS:
+            raise _fail(path, where, f"unit {unit!r} (and its derivative's {derivative_unit(str(unit))!r}) must be "
+                                     "defined in fmubuild/units.py")
+        nominal = entry.get("nominal")
+        if isinstance(nominal, bool) or not isinstance(nominal, (int, float)) or not (math.isfinite(nominal)
+                                                                                      and nominal > 0):
+            raise _fail(path, where, f"nominal = {nominal!r} must be a finite number > 0")
+        if not entry.get("description") or not entry.get("source"):
+            raise _fail(path, where, "a state needs a description and the source of its nominal ('source')")
+        taken.add(name)
+        deps = entry.get("depends_on")
+        out.append(ContinuousState(name, unit, float(nominal), entry["description"], entry["source"],
+                                   None if deps is None else tuple(deps)))
+    names = {s.name for s in out}
+    for s in out:
+        bad = [d for d in s.depends_on or () if d not in names | inputs]
+        if bad:
+            raise _fail(path, f"[states.{s.name}]", f"depends_on names {bad}, which are neither states nor inputs")
+    return tuple(out)
+
+
+def _indicators(path: Path, section: Mapping[str, Any], variables: list[Variable],
+                states: tuple[ContinuousState, ...]) -> tuple[EventIndicator, ...]:
+    taken = {v.name for v in variables} | {s.name for s in states}
+    out = []
+    for name, entry in section.items():
+        where = f"[event_indicators.{name}]"
+        if not _IDENTIFIER.match(name) or name in taken:
+            raise _fail(path, where, "an event indicator's name must be an identifier that no variable or state has")
+        if set(entry) - _INDICATOR_KEYS or not entry.get("description"):
+            raise _fail(path, where, "an event indicator has a description (what changes sign) and nothing else")
+        taken.add(name)
+        out.append(EventIndicator(name, entry["description"]))
+    return tuple(out)
 
 
 def load_model_table(model: str, sizes: Mapping[str, int] | None = None,

@@ -4,7 +4,7 @@ fmpy's wrappers raise on a bad status and fill in arguments; the abuse tests nee
 every status code, every logged message, NULL pointers and wrong call sequences on purpose. Each
 call returns the FMI status (and values); the messages the FMU logged during the last call are in
 :attr:`Instance.recent`. Values are addressed by kind (:attr:`fmubuild.harness.Variable.kind`): an
-Enumeration ("enum") goes through fmi2Get/SetInteger in FMI 2 and fmi3Get/SetInt64 in FMI 3. The layout of our serialized FMU state (fmu_src/common/fmu_core.c,
+Enumeration ("enum") goes through fmi2Get/SetInteger in FMI 2 and fmi3Get/SetInt64 in FMI 3. The layout of our serialized FMU state (fmu_src/common/fmu_state.c,
 ``SerializedHeader``) is read by :class:`SerializedState`.
 """
 
@@ -321,8 +321,9 @@ class Instance:
         return status, state.value
 
 
-_HEADER = struct.Struct("<8sII64sIIIIIIIIQ")  # SerializedHeader in fmu_src/common/fmu_core.c
-_SNAPSHOT = struct.Struct("<dddd??")  # time, start_time, input_time, sample_wait, initialized, outputs_valid
+_HEADER = struct.Struct("<8sII64sIIIIIIIIQ")  # SerializedHeader in fmu_src/common/fmu_state.c
+# time, start_time, input_time, sample_wait, initialized, outputs_valid, samples_done (FmuSnapshot)
+_SNAPSHOT = struct.Struct("<dddd??6xd")
 
 
 @dataclass
@@ -363,7 +364,7 @@ class SerializedState:
         raise KeyError(name)
 
     def core(self) -> dict[str, Any]:
-        names = ("time", "start_time", "input_time", "sample_wait", "initialized", "outputs_valid")
+        names = ("time", "start_time", "input_time", "sample_wait", "initialized", "outputs_valid", "samples_done")
         return dict(zip(names, _SNAPSHOT.unpack_from(self.data, self.snapshot_offset)))
 
     def set_core(self, **fields) -> None:

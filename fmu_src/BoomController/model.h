@@ -2,7 +2,6 @@
 #ifndef MODEL_H
 #define MODEL_H
 
-#define MODEL_N_STATES 0 /* discrete only: no continuous states */
 
 /* The friction compensation of one output: direction of the command with hysteresis. */
 typedef struct {

@@ -25,6 +25,8 @@ typedef struct {
 static Mount mount_at(const Instance *inst, double t) {
     const ModelVariables *p = &inst->d.v;
     const ModelState *s = &inst->d.s;
+    if (inst->model_exchange) /* the host sets the inputs at the time it evaluates */
+        return (Mount){p->x_mount, p->v_mount, p->psi_mount, p->r_mount};
     const double tau = t - inst->d.input_time;
     return (Mount){p->x_mount + (p->v_mount + 0.5 * s->a_mount_est * tau) * tau, p->v_mount + s->a_mount_est * tau,
                    p->psi_mount + (p->r_mount + 0.5 * s->yaw_acc_est * tau) * tau, p->r_mount + s->yaw_acc_est * tau};
@@ -80,28 +82,34 @@ static double port_capacity(const ModelVariables *p, double dp) {
  * z_ba (and whenever the contact unloads) the bristle is purely elastic, so a rod under a load
  * below it does not creep even when shaken (plain LuGre drifts); between z_ba and the steady
  * deflection z_ss = g / sigma0 it blends smoothly into LuGre's sliding. */
-static double plastic_blend(const ModelState *s, int k, double z) {
-    const double z_ss = s->stribeck_level[k] / s->sigma0[k], z_ba = s->z_breakaway[k];
+static double plastic_blend(const Friction *f, int k, double z) {
+    const double z_ss = f->stribeck_level[k] / f->sigma0[k], z_ba = f->z_breakaway[k];
     const double az = fabs(z);
     if (az <= z_ba) return 0.0;
     if (az >= z_ss) return 1.0;
     return 0.5 * (1.0 + sin(FMU_PI * (az - 0.5 * (z_ss + z_ba)) / (z_ss - z_ba)));
 }
 
-/* The bristles are frozen over a sub-step (end_substep integrates them), so the blend of every
- * stage is the one begin_substep computed for them: taken from there, the same number. */
-static double plastic_share(const ModelState *s, int k, double v, double z) {
+/* In co-simulation the bristles are frozen over a sub-step (end_substep integrates them), so the
+ * blend of every stage is the one friction_levels computed for them: taken from there, the same
+ * number. */
+static double plastic_share(const Friction *f, int k, double v, double z) {
     if (v * z <= 0.0) return 0.0;
-    return z == s->blend_z[k] ? s->blend[k] : plastic_blend(s, k, z);
+    return z == f->blend_z[k] ? f->blend[k] : plastic_blend(f, k, z);
 }
 
-/* Friction force of contact k at relative velocity v with its bristle z, the levels frozen over the
- * sub-step: sigma0 z + sigma1 dz/dt (+ viscous, added by the caller). */
-static double lugre(const ModelState *s, int k, double v, double z) {
-    const double g = s->stribeck_level[k];
-    if (!(g > 0.0)) return 0.0;
-    const double dz = v - plastic_share(s, k, v, z) * s->sigma0[k] * fabs(v) * z / g;
-    return s->sigma0[k] * z + s->sigma1[k] * dz;
+/* The bristle's deflection rate dz/dt = v - alpha sigma0 |v| z / g of contact k. */
+static double bristle_rate(const Friction *f, int k, double v, double z) {
+    const double g = f->stribeck_level[k];
+    if (!(g > 0.0)) return v;
+    return v - plastic_share(f, k, v, z) * f->sigma0[k] * fabs(v) * z / g;
+}
+
+/* Friction force of contact k at relative velocity v with its bristle z: sigma0 z + sigma1 dz/dt
+ * (+ viscous, added by the caller). */
+static double lugre(const Friction *f, int k, double v, double z) {
+    if (!(f->stribeck_level[k] > 0.0)) return 0.0;
+    return f->sigma0[k] * z + f->sigma1[k] * bristle_rate(f, k, v, z);
 }
 
 /* Stribeck velocity and presliding range of contact k (the joint's at the cylinder radius). */
@@ -114,34 +122,60 @@ static double presliding(const ModelVariables *p, int k) {
     return k == SLEDGE ? p->x_presliding_guide : p->x_presliding_seal;
 }
 
-/* Friction levels for the coming sub-step: Coulomb level (seals: with dither and pressure), the
- * Stribeck curve at the last sub-step's mean velocity, sigma0 = static_ratio L / x_presliding and
- * sigma1 = sqrt(sigma0 m), the latter faded out with the Stribeck weight so that it damps
- * presliding but adds nothing while sliding. */
-static void begin_substep(Instance *inst, double t, double h, const double x[]) {
-    (void)h;
-    const ModelVariables *p = &inst->d.v;
-    ModelState *s = &inst->d.s;
-    s->substep_t0 = t;
+/* Friction levels at the states x and the contacts' relative velocities `rate`: Coulomb level
+ * (seals: with dither and pressure), the Stribeck curve at that velocity, sigma0 = static_ratio L
+ * / x_presliding and sigma1 = sqrt(sigma0 m), the latter faded out with the Stribeck weight so
+ * that it damps presliding but adds nothing while sliding. Co-simulation takes the last
+ * sub-step's mean velocity and freezes the result over the next sub-step; Model Exchange takes
+ * the current velocity at each evaluation. */
+static void friction_levels(const ModelVariables *p, const ModelState *s, const double x[], const double rate[],
+                            Friction *f) {
     const double pi_w = FMU_PI * p->mu_seal * p->w_seal;
     for (int side = LEFT; side <= RIGHT; side++) {
         const double pa = x[PA_L + 2 * side], pb = x[PB_L + 2 * side];
         const double pressed = pi_w * (p->d_piston * fabs(pa - pb) + p->d_rod * pb);
-        s->level[SEAL_L + side] = p->dither_factor * (p->F_coulomb + pressed);
+        f->level[SEAL_L + side] = p->dither_factor * (p->F_coulomb + pressed);
     }
-    s->level[SLEDGE] = p->F_sledge;
-    s->level[JOINT] = p->M_joint;
+    f->level[SLEDGE] = p->F_sledge;
+    f->level[JOINT] = p->M_joint;
     for (int k = 0; k < N_FRICTION; k++) {
-        const double ratio = s->last_rate[k] / stribeck_velocity(p, k);
+        const double ratio = rate[k] / stribeck_velocity(p, k);
         const double weight = exp(-ratio * ratio);
-        s->stribeck_level[k] = s->level[k] * (1.0 + (p->static_ratio - 1.0) * weight);
-        s->sigma0[k] = p->static_ratio * s->level[k] / presliding(p, k);
-        s->sigma1[k] = sqrt(s->sigma0[k] * s->holding_mass[k]) * weight;
+        f->stribeck_level[k] = f->level[k] * (1.0 + (p->static_ratio - 1.0) * weight);
+        f->sigma0[k] = p->static_ratio * f->level[k] / presliding(p, k);
+        f->sigma1[k] = sqrt(f->sigma0[k] * s->holding_mass[k]) * weight;
         /* purely elastic below 70 % of the Coulomb deflection (the smallest steady deflection) */
-        s->z_breakaway[k] = 0.7 * presliding(p, k) / p->static_ratio;
-        s->blend_z[k] = x[BRISTLES + k];
-        s->blend[k] = plastic_blend(s, k, s->blend_z[k]);
+        f->z_breakaway[k] = 0.7 * presliding(p, k) / p->static_ratio;
+        f->blend_z[k] = x[BRISTLES + k];
+        f->blend[k] = plastic_blend(f, k, f->blend_z[k]);
     }
+}
+
+/* The friction levels for the coming co-simulation sub-step. */
+static void begin_substep(Instance *inst, double t, double h, const double x[]) {
+    (void)h;
+    ModelState *s = &inst->d.s;
+    s->substep_t0 = t;
+    friction_levels(&inst->d.v, s, x, s->last_rate, &s->fr);
+}
+
+/* The relative velocities of the four contacts (rods in their seals, sledge, joint). */
+static void contact_rates(const ModelVariables *p, const double x[], const Mount *m, double rate[N_FRICTION]) {
+    double r;
+    rod_motion(p, x, m, LEFT, &r, &rate[SEAL_L]);
+    rod_motion(p, x, m, RIGHT, &r, &rate[SEAL_R]);
+    rate[SLEDGE] = x[RATES + X] - m->v;
+    rate[JOINT] = x[RATES + PSI] - m->r;
+}
+
+/* The friction in force at x: co-simulation's frozen levels of the current sub-step, or in Model
+ * Exchange the levels at the current velocities (computed into `own`). */
+static const Friction *friction_now(const Instance *inst, const double x[], const Mount *m, Friction *own) {
+    if (!inst->model_exchange) return &inst->d.s.fr;
+    double rate[N_FRICTION];
+    contact_rates(&inst->d.v, x, m, rate);
+    friction_levels(&inst->d.v, &inst->d.s, x, rate, own);
+    return own;
 }
 
 /* What the equations pass through on the way, for the outputs and the events of end_step. */
@@ -151,8 +185,12 @@ typedef struct {
     double fill_total;         /* sum of the valves' inflows before the pump limit [m3/s] */
 } Observation;
 
-/* The state derivatives at the mount motion m (the bristles' are 0: end_substep integrates them). */
-static void evaluate(const Instance *inst, const double x[], const Mount *m, double dxdt[], Observation *obs) {
+/* The state derivatives at the mount motion m with the friction f. In co-simulation the bristles'
+ * are 0 (end_substep integrates them) and the pressure limits are applied after each sub-step;
+ * in Model Exchange (`continuous`) the bristles' are their LuGre rates and a chamber at a limit
+ * stays there while it is pushed beyond it (the relief and check valves, ideal in both). */
+static void evaluate(const Instance *inst, const double x[], const Mount *m, const Friction *f, bool continuous,
+                     double dxdt[], Observation *obs) {
     const ModelVariables *p = &inst->d.v;
     const ModelState *s = &inst->d.s;
     const double w_valve = s->omega_valve;
@@ -200,7 +238,7 @@ static void evaluate(const Instance *inst, const double x[], const Mount *m, dou
         const double volume_b = p->V_hose + s->area_annulus * (p->stroke - extension);
         dxdt[PA_L + a] = p->beta_oil / volume_a * (qa - s->area_bore * rod_rate[side]);
         dxdt[PA_L + b] = p->beta_oil / volume_b * (qb + s->area_annulus * rod_rate[side]);
-        const double seal = lugre(s, SEAL_L + side, rod_rate[side], x[BRISTLES + SEAL_L + side]) +
+        const double seal = lugre(f, SEAL_L + side, rod_rate[side], x[BRISTLES + SEAL_L + side]) +
                             p->c_viscous * rod_rate[side];
         obs->seal_force[side] = seal;
         force[side] = x[PA_L + a] * s->area_bore - x[PA_L + b] * s->area_annulus - seal;
@@ -214,8 +252,8 @@ static void evaluate(const Instance *inst, const double x[], const Mount *m, dou
     }
 
     double q[N_DOF];
-    q[X] = force[LEFT] + force[RIGHT] - lugre(s, SLEDGE, x[RATES + X] - m->v, x[BRISTLES + SLEDGE]);
-    q[PSI] = p->y_cylinder * (force[RIGHT] - force[LEFT]) - lugre(s, JOINT, x[RATES + PSI] - m->r, x[BRISTLES + JOINT]);
+    q[X] = force[LEFT] + force[RIGHT] - lugre(f, SLEDGE, x[RATES + X] - m->v, x[BRISTLES + SLEDGE]);
+    q[PSI] = p->y_cylinder * (force[RIGHT] - force[LEFT]) - lugre(f, JOINT, x[RATES + PSI] - m->r, x[BRISTLES + JOINT]);
     for (int i = 0; i < 4; i++) q[Q1L + i] = -s->k_mode[i] * x[Q1L + i] - s->c_mode[i] * x[RATES + Q1L + i];
 
     for (int i = 0; i < N_DOF; i++) {
@@ -224,13 +262,34 @@ static void evaluate(const Instance *inst, const double x[], const Mount *m, dou
         for (int j = 0; j < N_DOF; j++) acc += s->mass_inverse[i][j] * q[j];
         dxdt[RATES + i] = acc;
     }
-    for (int k = 0; k < N_FRICTION; k++) dxdt[BRISTLES + k] = 0.0;
+    if (!continuous) {
+        for (int k = 0; k < N_FRICTION; k++) dxdt[BRISTLES + k] = 0.0;
+        return;
+    }
+    double rate[N_FRICTION];
+    contact_rates(p, x, m, rate);
+    for (int k = 0; k < N_FRICTION; k++) dxdt[BRISTLES + k] = bristle_rate(f, k, rate[k], x[BRISTLES + k]);
+    if (p->limits_enabled) {
+        for (int k = 0; k < 4; k++) {
+            const double pk = x[PA_L + k];
+            if ((pk >= p->p_supply && dxdt[PA_L + k] > 0.0) || (pk <= 0.0 && dxdt[PA_L + k] < 0.0)) dxdt[PA_L + k] = 0.0;
+        }
+    }
 }
 
 static void derivatives(const Instance *inst, double t, const double x[], double dxdt[]) {
     Observation obs;
     const Mount m = mount_at(inst, t);
-    evaluate(inst, x, &m, dxdt, &obs);
+    evaluate(inst, x, &m, &inst->d.s.fr, false, dxdt, &obs);
+}
+
+/* Model Exchange: the same equations with the friction levels at the current velocities and the
+ * bristles' rates, which co-simulation's end_substep integrates exactly over a sub-step instead. */
+static void continuous_derivatives(const Instance *inst, const double x[], double dxdt[]) {
+    Observation obs;
+    Friction own;
+    const Mount m = mount_at(inst, inst->d.time);
+    evaluate(inst, x, &m, friction_now(inst, x, &m, &own), true, dxdt, &obs);
 }
 
 /* After a sub-step: ideal relief valves (at p_supply) and anti-cavitation check valves (from tank)
@@ -248,9 +307,9 @@ static void end_substep(Instance *inst, double h, const double x0[], double x[])
     contact_positions(p, x, &m1, after);
     for (int k = 0; k < N_FRICTION; k++) {
         const double v = (after[k] - before[k]) / h;
-        const double g = s->stribeck_level[k];
+        const double g = s->fr.stribeck_level[k];
         const double z_start = x0[BRISTLES + k];
-        const double a = g > 0.0 ? plastic_share(s, k, v, z_start) * s->sigma0[k] * fabs(v) / g : 0.0;
+        const double a = g > 0.0 ? plastic_share(&s->fr, k, v, z_start) * s->fr.sigma0[k] * fabs(v) / g : 0.0;
         const double ah = a * h;
         const double phi1 = ah > 1e-8 ? -expm1(-ah) / ah : 1.0 - 0.5 * ah; /* (1 - exp(-ah)) / ah */
         x[BRISTLES + k] = z_start + (v - a * z_start) * h * phi1;
@@ -428,8 +487,9 @@ static void outputs(Instance *inst) {
     const double *x = inst->d.x;
     double dxdt[MODEL_N_STATES];
     Observation obs;
+    Friction own;
     const Mount m = mount_at(inst, inst->d.time);
-    evaluate(inst, x, &m, dxdt, &obs);
+    evaluate(inst, x, &m, friction_now(inst, x, &m, &own), inst->model_exchange, dxdt, &obs);
 
     const double r_tip = p->y_hinge + p->L_arm;
     double a[2];
@@ -472,16 +532,21 @@ enum {
 };
 
 /* A contact counts as sliding above 0.1 mm/s (at the cylinder radius for the joint). */
-static bool sliding(const ModelVariables *p, const ModelState *s, int k) {
-    return fabs(s->last_rate[k]) > (k == JOINT ? 1e-4 / p->y_cylinder : 1e-4);
+static bool sliding(const ModelVariables *p, double rate, int k) {
+    return fabs(rate) > (k == JOINT ? 1e-4 / p->y_cylinder : 1e-4);
 }
 
 static unsigned conditions(Instance *inst) {
     const ModelVariables *p = &inst->d.v;
     double dxdt[MODEL_N_STATES];
     Observation obs;
+    Friction own;
     const Mount m = mount_at(inst, inst->d.time);
-    evaluate(inst, inst->d.x, &m, dxdt, &obs);
+    evaluate(inst, inst->d.x, &m, friction_now(inst, inst->d.x, &m, &own), inst->model_exchange, dxdt, &obs);
+    /* co-simulation: the last sub-step's mean velocity; Model Exchange: the current one */
+    double rate[N_FRICTION];
+    if (inst->model_exchange) contact_rates(p, inst->d.x, &m, rate);
+    else memcpy(rate, inst->d.s.last_rate, sizeof(rate));
     const double free_travel = 0.5 * p->stroke - p->stop_zone;
     double a[2];
     accelerometers(inst, dxdt, a);
@@ -494,7 +559,7 @@ static unsigned conditions(Instance *inst) {
     }
     if (p->limits_enabled && obs.fill_total > p->Q_pump) c |= EV_PUMP;
     for (int k = 0; k < N_FRICTION; k++)
-        if (sliding(p, &inst->d.s, k)) c |= EV_SLIP << k;
+        if (sliding(p, rate[k], k)) c |= EV_SLIP << k;
     return c;
 }
 
@@ -543,8 +608,8 @@ static bool all_finite(const double *x, size_t n) {
  * exactly what the state's parameters give. */
 static bool check_state(const FmuSnapshot *d, char *why, size_t why_size) {
     const ModelState *s = &d->s;
-    const double *friction[] = {s->level, s->stribeck_level, s->sigma0, s->sigma1, s->z_breakaway, s->last_rate,
-                                s->holding_mass, s->blend_z, s->blend};
+    const double *friction[] = {s->fr.level, s->fr.stribeck_level, s->fr.sigma0, s->fr.sigma1, s->fr.z_breakaway,
+                                s->last_rate, s->holding_mass, s->fr.blend_z, s->fr.blend};
     bool finite = all_finite(&s->area_bore, 1) && all_finite(&s->area_annulus, 1) &&
                   all_finite(&s->mass_inverse[0][0], N_DOF * N_DOF) && all_finite(s->k_mode, 4) &&
                   all_finite(s->c_mode, 4) && all_finite(s->phi_accel, 2) && all_finite(&s->valve_conductance, 1) &&
@@ -571,12 +636,44 @@ static bool check_state(const FmuSnapshot *d, char *why, size_t why_size) {
     return true;
 }
 
+/* Model Exchange: where the right-hand side switches (variables.toml's [event_indicators], in
+ * order). Indicators of limits that are switched off (limits_enabled false) stay at 1. */
+static void event_indicators(const Instance *inst, const double x[], double z[]) {
+    const ModelVariables *p = &inst->d.v;
+    double dxdt[MODEL_N_STATES], rate[N_FRICTION];
+    Observation obs;
+    Friction own;
+    const Mount m = mount_at(inst, inst->d.time);
+    evaluate(inst, x, &m, friction_now(inst, x, &m, &own), true, dxdt, &obs);
+    contact_rates(p, x, &m, rate);
+    for (int k = 0; k < N_FRICTION; k++) z[k] = rate[k];
+    const double free_travel = 0.5 * p->stroke - p->stop_zone;
+    const bool limits = p->limits_enabled;
+    for (int side = LEFT; side <= RIGHT; side++) {
+        z[4 + side] = free_travel - fabs(obs.rod[side]);
+        z[6 + side] = limits ? p->p_valve_max - fabs(obs.command[side]) : 1.0;
+        z[8 + side] = obs.command[side];
+    }
+    for (int k = 0; k < 4; k++) {
+        z[10 + 2 * k] = limits ? p->p_supply - x[PA_L + k] : 1.0;
+        z[11 + 2 * k] = limits ? x[PA_L + k] : 1.0;
+    }
+    z[18] = limits ? p->Q_pump - obs.fill_total : 1.0;
+}
+
+/* The state vector and the indicators of variables.toml are the ones this file uses. */
+typedef char state_layout_matches_table[(MODEL_N_STATES == BRISTLES + N_FRICTION && STATE_p_A_left == PA_L &&
+                                         STATE_valve_A_left == VALVES && STATE_z_seal_left == BRISTLES &&
+                                         STATE_jolt_rate == RATES && MODEL_N_EVENT_INDICATORS == 19) ? 1 : -1];
+
 const ModelHooks model_hooks = {
     .initialize = initialize,
     .check_state = check_state,
     .begin_step = begin_step,
     .max_step = max_step,
     .derivatives = derivatives,
+    .continuous_derivatives = continuous_derivatives,
+    .event_indicators = event_indicators,
     .begin_substep = begin_substep,
     .end_substep = end_substep,
     .outputs = outputs,

@@ -8,10 +8,20 @@
  *  6..11  their rates
  *  12..15 pA_left, pB_left, pA_right, pB_right           (chamber gauge pressures)
  *  16..23 valve pressure references and their rates: (A_left, B_left, A_right, B_right) x (p, dp/dt)
- *  24..27 friction bristles: seal_left, seal_right, sledge [m], joint [rad] (integrated by the model) */
-#define MODEL_N_STATES 28
+ *  24..27 friction bristles: seal_left, seal_right, sledge [m], joint [rad] (integrated by the model
+ *         in co-simulation, by the host in Model Exchange)
+ * Their names, units and nominals are variables.toml's [states] (MODEL_N_STATES, STATE_*). */
 #define N_DOF 6
 #define N_FRICTION 4
+
+/* Friction levels of the four contacts: Coulomb level, Stribeck curve at a velocity, bristle
+ * stiffness and damping, the deflection below which the bristle is purely elastic, and the
+ * plastic blend at the bristles blend_z. */
+typedef struct {
+    double level[N_FRICTION], stribeck_level[N_FRICTION], sigma0[N_FRICTION], sigma1[N_FRICTION];
+    double z_breakaway[N_FRICTION];
+    double blend_z[N_FRICTION], blend[N_FRICTION];
+} Friction;
 
 typedef struct {
     /* Derived from the parameters at initialization. */
@@ -23,11 +33,9 @@ typedef struct {
     double holding_mass[N_FRICTION]; /* mass (inertia for the joint) each friction contact holds */
     double valve_conductance;      /* regulation gain of a valve [m3/(s Pa)] */
     double omega_valve;            /* [rad/s] */
-    /* Friction, frozen over a sub-step (begin_substep): Coulomb level, Stribeck curve at the last
-     * velocity, bristle stiffness and damping of each contact. */
-    double level[N_FRICTION], stribeck_level[N_FRICTION], sigma0[N_FRICTION], sigma1[N_FRICTION];
-    double z_breakaway[N_FRICTION]; /* deflection below which the bristle is purely elastic */
-    double blend_z[N_FRICTION], blend[N_FRICTION]; /* the sub-step's bristles and their plastic blend */
+    /* Friction, frozen over a co-simulation sub-step (begin_substep); Model Exchange computes the
+     * same at each evaluation, from the current velocities (model.c, friction_levels). */
+    Friction fr;
     double last_rate[N_FRICTION];  /* mean relative velocity of the last sub-step */
     double substep_t0;             /* start of the current sub-step [s] */
     /* Mount rates seen at the previous step, to estimate the mount accelerations. */

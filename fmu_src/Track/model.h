@@ -3,7 +3,6 @@
 #ifndef MODEL_H
 #define MODEL_H
 
-#define MODEL_N_STATES 0
 
 #include <stdint.h>
 

@@ -31,8 +31,9 @@ static void road(const ModelVariables *p, double z[4]) {
     z[RR] = p->z_rr;
 }
 
-/* The state derivatives; bit i of *lifted is set when wheel i has lifted off the ground. */
-static void evaluate(const Instance *inst, const double x[], double dxdt[], unsigned *lifted) {
+/* The state derivatives; bit i of *lifted is set when wheel i has lifted off the ground, and
+ * wheel_contact[i] (may be NULL) is its vertical force plus its static load (negative: lifted off). */
+static void evaluate(const Instance *inst, const double x[], double dxdt[], unsigned *lifted, double *wheel_contact) {
     const ModelVariables *p = &inst->d.v;
     const ModelState *g = &inst->d.s;
     double ground[4];
@@ -47,6 +48,7 @@ static void evaluate(const Instance *inst, const double x[], double dxdt[], unsi
         const double height = x[Z] - g->x[i] * x[PITCH] + g->y[i] * x[ROLL];
         const double rate = x[RATES + Z] - g->x[i] * x[RATES + PITCH] + g->y[i] * x[RATES + ROLL];
         double vertical = g->k[i] * (x[ENVELOPE + i] - height) + g->c[i] * (envelope_rate - rate);
+        if (wheel_contact) wheel_contact[i] = vertical + g->load[i];
         if (vertical < -g->load[i]) { /* the tyre lifts off: no pull */
             vertical = -g->load[i];
             *lifted |= 1u << i;
@@ -75,7 +77,7 @@ static void evaluate(const Instance *inst, const double x[], double dxdt[], unsi
 static void derivatives(const Instance *inst, double t, const double x[], double dxdt[]) {
     (void)t;
     unsigned lifted;
-    evaluate(inst, x, dxdt, &lifted);
+    evaluate(inst, x, dxdt, &lifted, NULL);
 }
 
 static double max_step(const Instance *inst) { return inst->d.v.solver_step; }
@@ -142,7 +144,7 @@ static void outputs(Instance *inst) {
 static FmuStatus end_step(Instance *inst) {
     double dxdt[MODEL_N_STATES];
     unsigned lifted;
-    evaluate(inst, inst->d.x, dxdt, &lifted);
+    evaluate(inst, inst->d.x, dxdt, &lifted, NULL);
     ModelState *g = &inst->d.s;
     static const char *const WHEEL[4] = {"front left", "front right", "rear left", "rear right"};
     for (int i = 0; i < 4; i++) {
@@ -176,11 +178,22 @@ static bool check_state(const FmuSnapshot *d, char *why, size_t why_size) {
     return true;
 }
 
+/* Model Exchange: a tyre's contact force crosses zero where it lifts off or lands. */
+static void event_indicators(const Instance *inst, const double x[], double z[]) {
+    double dxdt[MODEL_N_STATES];
+    unsigned lifted;
+    evaluate(inst, x, dxdt, &lifted, z);
+}
+
+typedef char state_layout_matches_table[(MODEL_N_STATES == ENVELOPE + 4 && STATE_ground_fl == ENVELOPE &&
+                                         STATE_body_z_rate == RATES && MODEL_N_EVENT_INDICATORS == 4) ? 1 : -1];
+
 const ModelHooks model_hooks = {
     .initialize = initialize,
     .check_state = check_state,
     .max_step = max_step,
     .derivatives = derivatives,
+    .event_indicators = event_indicators,
     .outputs = outputs,
     .end_step = end_step,
 };

@@ -4,7 +4,6 @@
 
 /* Continuous states: 0..4 bounce z, pitch theta, roll phi, fore-aft x, yaw psi; 5..9 their rates;
  * 10..13 the enveloped ground elevation under the fl, fr, rl, rr wheels. */
-#define MODEL_N_STATES 14
 
 /* Geometry derived from the (fixed) parameters once, at initialisation, and event flags. */
 typedef struct {

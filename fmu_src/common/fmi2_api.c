@@ -1,6 +1,7 @@
-/* FMI 2.0 co-simulation API on top of the shared core (fmu_core.c).
- * Every function of fmi2Functions.h is exported; what this FMU does not offer (model exchange,
- * asynchronous steps, derivatives) returns fmi2Error with a logged reason. */
+/* FMI 2.0 co-simulation and Model Exchange API on top of the shared core (fmu_core.c, fmu_me.c).
+ * Every function of fmi2Functions.h is exported; what this FMU does not offer (asynchronous
+ * steps, directional derivatives, input and output derivatives) returns fmi2Error with a logged
+ * reason, and so does a function of the other interface than the instance's. */
 #include <ctype.h>
 #include <stdarg.h>
 #include <stdio.h>
@@ -11,12 +12,24 @@
 #include "fmi2Functions.h"
 #include "fmu_core.h"
 
-#define GET_MODES (MODE_INIT | MODE_STEP | MODE_TERMINATED | MODE_ERROR)
-#define SET_MODES (MODE_INSTANTIATED | MODE_INIT | MODE_STEP)
+#define GET_MODES (MODE_INIT | MODE_RUNNING | MODE_TERMINATED | MODE_ERROR)
+#define SET_MODES (MODE_INSTANTIATED | MODE_INIT | MODE_RUNNING)
+/* Where the continuous states, their derivatives and the event indicators can be read. */
+#define ME_GET_MODES (MODE_INIT | MODE_EVENT | MODE_CONTINUOUS | MODE_TERMINATED)
 
 #define BEGIN(function, allowed)                                   \
     Instance *inst = (Instance *)c;                                \
     if (!inst) return fmi2Error;                                   \
+    if (!fmu_allowed(inst, function, allowed)) return fmi2Error
+
+/* A function of one interface called on an instance of the other is refused by name. */
+#define BEGIN_FOR(function, allowed, me)                                                                  \
+    BEGIN(function, MODE_ANY);                                                                            \
+    if (inst->model_exchange != (me)) {                                                                   \
+        fmu_error(inst, "%s is a %s function; this instance was instantiated for %s", function,           \
+                  (me) ? "Model Exchange" : "co-simulation", (me) ? "co-simulation" : "Model Exchange");   \
+        return fmi2Error;                                                                                 \
+    }                                                                                                     \
     if (!fmu_allowed(inst, function, allowed)) return fmi2Error
 
 static fmi2Status status2(FmuStatus s) { return (fmi2Status)s; }
@@ -86,16 +99,18 @@ fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2Str
     fmi2CallbackLogger logger = functions ? functions->logger : NULL;
     void *env = functions ? functions->componentEnvironment : NULL;
     const char *name = instanceName ? instanceName : "";
-    if (fmuType != fmi2CoSimulation || !fmuGUID || strcmp(fmuGUID, MODEL_TOKEN) != 0) {
+    const bool known_type = fmuType == fmi2CoSimulation || fmuType == fmi2ModelExchange;
+    if (!known_type || !fmuGUID || strcmp(fmuGUID, MODEL_TOKEN) != 0) {
         if (logger) {
             logger(env, name, fmi2Error, fmu_log_category_names[FMU_LOG_STATUS_ERROR],
-                   fmuType != fmi2CoSimulation ? "fmi2Instantiate: " MODEL_NAME " supports co-simulation only"
-                                               : "fmi2Instantiate: the GUID does not match this build of " MODEL_NAME);
+                   !known_type ? "fmi2Instantiate: fmuType is neither fmi2ModelExchange nor fmi2CoSimulation"
+                               : "fmi2Instantiate: the GUID does not match this build of " MODEL_NAME);
         }
         return NULL;
     }
     char *resources = uri_to_path(fmuResourceLocation);
-    Instance *inst = fmu_create(name, resources, loggingOn ? true : false, emit2, (void (*)(void))logger, env);
+    Instance *inst = fmu_create(name, resources, loggingOn ? true : false, fmuType == fmi2ModelExchange, emit2,
+                                (void (*)(void))logger, env);
     free(resources);
     if (!inst && logger) logger(env, name, fmi2Error, fmu_log_category_names[FMU_LOG_STATUS_ERROR], "fmi2Instantiate: out of memory");
     return inst;
@@ -121,7 +136,7 @@ fmi2Status fmi2ExitInitializationMode(fmi2Component c) {
 }
 
 fmi2Status fmi2Terminate(fmi2Component c) {
-    BEGIN("fmi2Terminate", MODE_STEP);
+    BEGIN("fmi2Terminate", MODE_RUNNING);
     return status2(fmu_terminate(inst));
 }
 
@@ -215,51 +230,78 @@ fmi2Status fmi2GetDirectionalDerivative(fmi2Component c, const fmi2ValueReferenc
     return unsupported(c, "fmi2GetDirectionalDerivative", "providing directional derivatives");
 }
 
-#define ME_ONLY(function) return unsupported(c, function, "model exchange")
+/* ------------------------------------------------------------------ model exchange */
 
-fmi2Status fmi2EnterEventMode(fmi2Component c) { ME_ONLY("fmi2EnterEventMode"); }
-
-fmi2Status fmi2NewDiscreteStates(fmi2Component c, fmi2EventInfo *fmi2eventInfo) {
-    (void)fmi2eventInfo;
-    ME_ONLY("fmi2NewDiscreteStates");
+fmi2Status fmi2EnterEventMode(fmi2Component c) {
+    BEGIN_FOR("fmi2EnterEventMode", MODE_CONTINUOUS, true);
+    return status2(fmu_me_enter_event_mode(inst));
 }
 
-fmi2Status fmi2EnterContinuousTimeMode(fmi2Component c) { ME_ONLY("fmi2EnterContinuousTimeMode"); }
+fmi2Status fmi2NewDiscreteStates(fmi2Component c, fmi2EventInfo *fmi2eventInfo) {
+    BEGIN_FOR("fmi2NewDiscreteStates", MODE_EVENT, true);
+    if (!fmi2eventInfo) {
+        fmu_error(inst, "fmi2NewDiscreteStates: the eventInfo argument is NULL");
+        return fmi2Error;
+    }
+    FmuEventInfo info;
+    const FmuStatus status = fmu_me_update_discrete_states(inst, "fmi2NewDiscreteStates", &info);
+    fmi2eventInfo->newDiscreteStatesNeeded = info.needs_update;
+    fmi2eventInfo->terminateSimulation = info.terminate;
+    fmi2eventInfo->nominalsOfContinuousStatesChanged = info.nominals_changed;
+    fmi2eventInfo->valuesOfContinuousStatesChanged = info.values_changed;
+    fmi2eventInfo->nextEventTimeDefined = info.next_time_defined;
+    fmi2eventInfo->nextEventTime = info.next_time;
+    return status2(status);
+}
+
+fmi2Status fmi2EnterContinuousTimeMode(fmi2Component c) {
+    BEGIN_FOR("fmi2EnterContinuousTimeMode", MODE_EVENT, true);
+    return status2(fmu_me_enter_continuous_mode(inst));
+}
 
 fmi2Status fmi2CompletedIntegratorStep(fmi2Component c, fmi2Boolean noSetFMUStatePriorToCurrentPoint,
                                        fmi2Boolean *enterEventMode, fmi2Boolean *terminateSimulation) {
-    (void)noSetFMUStatePriorToCurrentPoint; (void)enterEventMode; (void)terminateSimulation;
-    ME_ONLY("fmi2CompletedIntegratorStep");
+    (void)noSetFMUStatePriorToCurrentPoint;
+    BEGIN_FOR("fmi2CompletedIntegratorStep", MODE_CONTINUOUS, true);
+    if (!enterEventMode || !terminateSimulation) {
+        fmu_error(inst, "fmi2CompletedIntegratorStep: the enterEventMode or terminateSimulation argument is NULL");
+        return fmi2Error;
+    }
+    bool event, terminate;
+    const FmuStatus status = fmu_me_completed_step(inst, "fmi2CompletedIntegratorStep", &event, &terminate);
+    *enterEventMode = event ? fmi2True : fmi2False;
+    *terminateSimulation = terminate ? fmi2True : fmi2False;
+    return status2(status);
 }
 
 fmi2Status fmi2SetTime(fmi2Component c, fmi2Real time) {
-    (void)time;
-    ME_ONLY("fmi2SetTime");
+    BEGIN_FOR("fmi2SetTime", MODE_EVENT | MODE_CONTINUOUS, true);
+    return status2(fmu_me_set_time(inst, "fmi2SetTime", time));
 }
 
 fmi2Status fmi2SetContinuousStates(fmi2Component c, const fmi2Real x[], size_t nx) {
-    (void)x; (void)nx;
-    ME_ONLY("fmi2SetContinuousStates");
+    BEGIN_FOR("fmi2SetContinuousStates", MODE_EVENT | MODE_CONTINUOUS, true);
+    return status2(fmu_me_set_states(inst, "fmi2SetContinuousStates", x, nx));
 }
 
 fmi2Status fmi2GetDerivatives(fmi2Component c, fmi2Real derivatives[], size_t nx) {
-    (void)derivatives; (void)nx;
-    ME_ONLY("fmi2GetDerivatives");
+    BEGIN_FOR("fmi2GetDerivatives", ME_GET_MODES, true);
+    return status2(fmu_me_get_derivatives(inst, "fmi2GetDerivatives", derivatives, nx));
 }
 
 fmi2Status fmi2GetEventIndicators(fmi2Component c, fmi2Real eventIndicators[], size_t ni) {
-    (void)eventIndicators; (void)ni;
-    ME_ONLY("fmi2GetEventIndicators");
+    BEGIN_FOR("fmi2GetEventIndicators", ME_GET_MODES, true);
+    return status2(fmu_me_get_event_indicators(inst, "fmi2GetEventIndicators", eventIndicators, ni));
 }
 
 fmi2Status fmi2GetContinuousStates(fmi2Component c, fmi2Real x[], size_t nx) {
-    (void)x; (void)nx;
-    ME_ONLY("fmi2GetContinuousStates");
+    BEGIN_FOR("fmi2GetContinuousStates", ME_GET_MODES, true);
+    return status2(fmu_me_get_states(inst, "fmi2GetContinuousStates", x, nx));
 }
 
 fmi2Status fmi2GetNominalsOfContinuousStates(fmi2Component c, fmi2Real x_nominal[], size_t nx) {
-    (void)x_nominal; (void)nx;
-    ME_ONLY("fmi2GetNominalsOfContinuousStates");
+    BEGIN_FOR("fmi2GetNominalsOfContinuousStates", MODE_ANY, true);
+    return status2(fmu_me_get_nominals(inst, "fmi2GetNominalsOfContinuousStates", x_nominal, nx));
 }
 
 fmi2Status fmi2SetRealInputDerivatives(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
@@ -279,7 +321,7 @@ fmi2Status fmi2GetRealOutputDerivatives(fmi2Component c, const fmi2ValueReferenc
 fmi2Status fmi2DoStep(fmi2Component c, fmi2Real currentCommunicationPoint, fmi2Real communicationStepSize,
                       fmi2Boolean noSetFMUStatePriorToCurrentPoint) {
     (void)noSetFMUStatePriorToCurrentPoint;
-    BEGIN("fmi2DoStep", MODE_STEP);
+    BEGIN_FOR("fmi2DoStep", MODE_STEP, false);
     return status2(fmu_do_step(inst, "fmi2DoStep", currentCommunicationPoint, communicationStepSize));
 }
 

@@ -1,20 +1,34 @@
-/* FMI 3.0 co-simulation API on top of the shared core (fmu_core.c).
- * Every function of fmi3Functions.h is exported; what this FMU does not offer (model exchange,
- * scheduled execution, event mode, clocks, variable types it has none of, derivatives) returns
- * fmi3Error with a logged reason. */
+/* FMI 3.0 co-simulation and Model Exchange API on top of the shared core (fmu_core.c, fmu_me.c).
+ * Every function of fmi3Functions.h is exported; what this FMU does not offer (scheduled
+ * execution, event mode in co-simulation, clocks, variable types it has none of, directional and
+ * adjoint derivatives) returns fmi3Error with a logged reason, and so does a function of the
+ * other interface than the instance's. */
 #include <stdint.h>
+#include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
 
 #include "fmi3Functions.h"
 #include "fmu_core.h"
 
-#define GET_MODES (MODE_INIT | MODE_STEP | MODE_TERMINATED | MODE_ERROR)
-#define SET_MODES (MODE_INSTANTIATED | MODE_INIT | MODE_STEP)
+#define GET_MODES (MODE_INIT | MODE_RUNNING | MODE_TERMINATED | MODE_ERROR)
+#define SET_MODES (MODE_INSTANTIATED | MODE_INIT | MODE_RUNNING)
+/* Where the continuous states, their derivatives and the event indicators can be read. */
+#define ME_GET_MODES (MODE_INIT | MODE_EVENT | MODE_CONTINUOUS | MODE_TERMINATED)
 
 #define BEGIN(function, allowed)                                   \
     Instance *inst = (Instance *)instance;                         \
     if (!inst) return fmi3Error;                                   \
+    if (!fmu_allowed(inst, function, allowed)) return fmi3Error
+
+/* A function of one interface called on an instance of the other is refused by name. */
+#define BEGIN_FOR(function, allowed, me)                                                                  \
+    BEGIN(function, MODE_ANY);                                                                            \
+    if (inst->model_exchange != (me)) {                                                                   \
+        fmu_error(inst, "%s is a %s function; this instance was instantiated for %s", function,           \
+                  (me) ? "Model Exchange" : "co-simulation", (me) ? "co-simulation" : "Model Exchange");   \
+        return fmi3Error;                                                                                 \
+    }                                                                                                     \
     if (!fmu_allowed(inst, function, allowed)) return fmi3Error
 
 static fmi3Status status3(FmuStatus s) { return (fmi3Status)s; }
@@ -46,16 +60,37 @@ fmi3Status fmi3SetDebugLogging(fmi3Instance instance, fmi3Boolean loggingOn, siz
                                          (const char *const *)categories));
 }
 
+/* The instance of either interface, after the checks of its arguments (problem: why not). */
+static fmi3Instance instantiate(const char *function, fmi3String instanceName, fmi3String instantiationToken,
+                                fmi3String resourcePath, fmi3Boolean loggingOn, bool model_exchange,
+                                const char *problem, fmi3InstanceEnvironment instanceEnvironment,
+                                fmi3LogMessageCallback logMessage) {
+    char message[256];
+    if (!problem && (!instantiationToken || strcmp(instantiationToken, MODEL_TOKEN) != 0))
+        problem = "the instantiationToken does not match this build of " MODEL_NAME;
+    if (problem) {
+        snprintf(message, sizeof(message), "%s: %s", function, problem);
+        if (logMessage) logMessage(instanceEnvironment, fmi3Error, fmu_log_category_names[FMU_LOG_STATUS_ERROR], message);
+        return NULL;
+    }
+    char *resources = strip_separator(resourcePath);
+    Instance *inst = fmu_create(instanceName ? instanceName : "", resources, loggingOn, model_exchange, emit3,
+                                (void (*)(void))logMessage, instanceEnvironment);
+    free(resources);
+    if (!inst && logMessage) {
+        snprintf(message, sizeof(message), "%s: out of memory", function);
+        logMessage(instanceEnvironment, fmi3Error, fmu_log_category_names[FMU_LOG_STATUS_ERROR], message);
+    }
+    return inst;
+}
+
 fmi3Instance fmi3InstantiateModelExchange(fmi3String instanceName, fmi3String instantiationToken,
                                           fmi3String resourcePath, fmi3Boolean visible, fmi3Boolean loggingOn,
                                           fmi3InstanceEnvironment instanceEnvironment,
                                           fmi3LogMessageCallback logMessage) {
-    (void)instanceName; (void)instantiationToken; (void)resourcePath; (void)visible; (void)loggingOn;
-    if (logMessage) {
-        logMessage(instanceEnvironment, fmi3Error, fmu_log_category_names[FMU_LOG_STATUS_ERROR],
-                   "fmi3InstantiateModelExchange: " MODEL_NAME " supports co-simulation only");
-    }
-    return NULL;
+    (void)visible;
+    return instantiate("fmi3InstantiateModelExchange", instanceName, instantiationToken, resourcePath, loggingOn, true,
+                       NULL, instanceEnvironment, logMessage);
 }
 
 fmi3Instance fmi3InstantiateCoSimulation(fmi3String instanceName, fmi3String instantiationToken,
@@ -68,24 +103,9 @@ fmi3Instance fmi3InstantiateCoSimulation(fmi3String instanceName, fmi3String ins
                                          fmi3IntermediateUpdateCallback intermediateUpdate) {
     (void)visible; (void)earlyReturnAllowed; (void)requiredIntermediateVariables;
     (void)nRequiredIntermediateVariables; (void)intermediateUpdate;
-    const char *problem = NULL;
-    if (!instantiationToken || strcmp(instantiationToken, MODEL_TOKEN) != 0) {
-        problem = "fmi3InstantiateCoSimulation: the instantiationToken does not match this build of " MODEL_NAME;
-    } else if (eventModeUsed) {
-        problem = "fmi3InstantiateCoSimulation: " MODEL_NAME " has no event mode (hasEventMode=false)";
-    }
-    if (problem) {
-        if (logMessage) logMessage(instanceEnvironment, fmi3Error, fmu_log_category_names[FMU_LOG_STATUS_ERROR], problem);
-        return NULL;
-    }
-    char *resources = strip_separator(resourcePath);
-    Instance *inst = fmu_create(instanceName ? instanceName : "", resources, loggingOn, emit3,
-                                (void (*)(void))logMessage, instanceEnvironment);
-    free(resources);
-    if (!inst && logMessage) {
-        logMessage(instanceEnvironment, fmi3Error, fmu_log_category_names[FMU_LOG_STATUS_ERROR], "fmi3InstantiateCoSimulation: out of memory");
-    }
-    return inst;
+    return instantiate("fmi3InstantiateCoSimulation", instanceName, instantiationToken, resourcePath, loggingOn, false,
+                       eventModeUsed ? MODEL_NAME " has no event mode in co-simulation (hasEventMode=false)" : NULL,
+                       instanceEnvironment, logMessage);
 }
 
 fmi3Instance fmi3InstantiateScheduledExecution(fmi3String instanceName, fmi3String instantiationToken,
@@ -98,7 +118,7 @@ fmi3Instance fmi3InstantiateScheduledExecution(fmi3String instanceName, fmi3Stri
     (void)clockUpdate; (void)lockPreemption; (void)unlockPreemption;
     if (logMessage) {
         logMessage(instanceEnvironment, fmi3Error, fmu_log_category_names[FMU_LOG_STATUS_ERROR],
-                   "fmi3InstantiateScheduledExecution: " MODEL_NAME " supports co-simulation only");
+                   "fmi3InstantiateScheduledExecution: " MODEL_NAME " supports co-simulation and Model Exchange only");
     }
     return NULL;
 }
@@ -119,7 +139,7 @@ fmi3Status fmi3ExitInitializationMode(fmi3Instance instance) {
 }
 
 fmi3Status fmi3Terminate(fmi3Instance instance) {
-    BEGIN("fmi3Terminate", MODE_STEP);
+    BEGIN("fmi3Terminate", MODE_RUNNING);
     return status3(fmu_terminate(inst));
 }
 
@@ -277,7 +297,8 @@ static fmi3Status unsupported(fmi3Instance instance, const char *function, const
 }
 
 fmi3Status fmi3EnterEventMode(fmi3Instance instance) {
-    return unsupported(instance, "fmi3EnterEventMode", "event mode");
+    BEGIN_FOR("fmi3EnterEventMode", MODE_CONTINUOUS, true); /* co-simulation: hasEventMode=false */
+    return status3(fmu_me_enter_event_mode(inst));
 }
 
 fmi3Status fmi3GetNumberOfVariableDependencies(fmi3Instance instance, fmi3ValueReference valueReference,
@@ -382,61 +403,94 @@ fmi3Status fmi3UpdateDiscreteStates(fmi3Instance instance, fmi3Boolean *discrete
                                     fmi3Boolean *terminateSimulation, fmi3Boolean *nominalsOfContinuousStatesChanged,
                                     fmi3Boolean *valuesOfContinuousStatesChanged, fmi3Boolean *nextEventTimeDefined,
                                     fmi3Float64 *nextEventTime) {
-    (void)discreteStatesNeedUpdate; (void)terminateSimulation; (void)nominalsOfContinuousStatesChanged;
-    (void)valuesOfContinuousStatesChanged; (void)nextEventTimeDefined; (void)nextEventTime;
-    return unsupported(instance, "fmi3UpdateDiscreteStates", "event mode");
+    BEGIN_FOR("fmi3UpdateDiscreteStates", MODE_EVENT, true);
+    if (!discreteStatesNeedUpdate || !terminateSimulation || !nominalsOfContinuousStatesChanged ||
+        !valuesOfContinuousStatesChanged || !nextEventTimeDefined || !nextEventTime) {
+        fmu_error(inst, "fmi3UpdateDiscreteStates: an output argument is NULL");
+        return fmi3Error;
+    }
+    FmuEventInfo info;
+    const FmuStatus status = fmu_me_update_discrete_states(inst, "fmi3UpdateDiscreteStates", &info);
+    *discreteStatesNeedUpdate = info.needs_update;
+    *terminateSimulation = info.terminate;
+    *nominalsOfContinuousStatesChanged = info.nominals_changed;
+    *valuesOfContinuousStatesChanged = info.values_changed;
+    *nextEventTimeDefined = info.next_time_defined;
+    *nextEventTime = info.next_time;
+    return status3(status);
 }
 
-#define ME_ONLY(function) return unsupported(instance, function, "model exchange")
+/* ------------------------------------------------------------------ model exchange */
 
-fmi3Status fmi3EnterContinuousTimeMode(fmi3Instance instance) { ME_ONLY("fmi3EnterContinuousTimeMode"); }
+fmi3Status fmi3EnterContinuousTimeMode(fmi3Instance instance) {
+    BEGIN_FOR("fmi3EnterContinuousTimeMode", MODE_EVENT, true);
+    return status3(fmu_me_enter_continuous_mode(inst));
+}
 
 fmi3Status fmi3CompletedIntegratorStep(fmi3Instance instance, fmi3Boolean noSetFMUStatePriorToCurrentPoint,
                                        fmi3Boolean *enterEventMode, fmi3Boolean *terminateSimulation) {
-    (void)noSetFMUStatePriorToCurrentPoint; (void)enterEventMode; (void)terminateSimulation;
-    ME_ONLY("fmi3CompletedIntegratorStep");
+    (void)noSetFMUStatePriorToCurrentPoint;
+    BEGIN_FOR("fmi3CompletedIntegratorStep", MODE_CONTINUOUS, true);
+    if (!enterEventMode || !terminateSimulation) {
+        fmu_error(inst, "fmi3CompletedIntegratorStep: the enterEventMode or terminateSimulation argument is NULL");
+        return fmi3Error;
+    }
+    bool event, terminate;
+    const FmuStatus status = fmu_me_completed_step(inst, "fmi3CompletedIntegratorStep", &event, &terminate);
+    *enterEventMode = event;
+    *terminateSimulation = terminate;
+    return status3(status);
 }
 
 fmi3Status fmi3SetTime(fmi3Instance instance, fmi3Float64 time) {
-    (void)time;
-    ME_ONLY("fmi3SetTime");
+    BEGIN_FOR("fmi3SetTime", MODE_EVENT | MODE_CONTINUOUS, true);
+    return status3(fmu_me_set_time(inst, "fmi3SetTime", time));
 }
 
 fmi3Status fmi3SetContinuousStates(fmi3Instance instance, const fmi3Float64 continuousStates[],
                                    size_t nContinuousStates) {
-    (void)continuousStates; (void)nContinuousStates;
-    ME_ONLY("fmi3SetContinuousStates");
+    BEGIN_FOR("fmi3SetContinuousStates", MODE_EVENT | MODE_CONTINUOUS, true);
+    return status3(fmu_me_set_states(inst, "fmi3SetContinuousStates", continuousStates, nContinuousStates));
 }
 
 fmi3Status fmi3GetContinuousStateDerivatives(fmi3Instance instance, fmi3Float64 derivatives[],
                                              size_t nContinuousStates) {
-    (void)derivatives; (void)nContinuousStates;
-    ME_ONLY("fmi3GetContinuousStateDerivatives");
+    BEGIN_FOR("fmi3GetContinuousStateDerivatives", ME_GET_MODES, true);
+    return status3(fmu_me_get_derivatives(inst, "fmi3GetContinuousStateDerivatives", derivatives, nContinuousStates));
 }
 
 fmi3Status fmi3GetEventIndicators(fmi3Instance instance, fmi3Float64 eventIndicators[], size_t nEventIndicators) {
-    (void)eventIndicators; (void)nEventIndicators;
-    ME_ONLY("fmi3GetEventIndicators");
+    BEGIN_FOR("fmi3GetEventIndicators", ME_GET_MODES, true);
+    return status3(fmu_me_get_event_indicators(inst, "fmi3GetEventIndicators", eventIndicators, nEventIndicators));
 }
 
 fmi3Status fmi3GetContinuousStates(fmi3Instance instance, fmi3Float64 continuousStates[], size_t nContinuousStates) {
-    (void)continuousStates; (void)nContinuousStates;
-    ME_ONLY("fmi3GetContinuousStates");
+    BEGIN_FOR("fmi3GetContinuousStates", ME_GET_MODES, true);
+    return status3(fmu_me_get_states(inst, "fmi3GetContinuousStates", continuousStates, nContinuousStates));
 }
 
 fmi3Status fmi3GetNominalsOfContinuousStates(fmi3Instance instance, fmi3Float64 nominals[], size_t nContinuousStates) {
-    (void)nominals; (void)nContinuousStates;
-    ME_ONLY("fmi3GetNominalsOfContinuousStates");
+    BEGIN_FOR("fmi3GetNominalsOfContinuousStates", MODE_ANY, true);
+    return status3(fmu_me_get_nominals(inst, "fmi3GetNominalsOfContinuousStates", nominals, nContinuousStates));
+}
+
+/* The sizes are the model's, whichever interface the instance has. */
+static fmi3Status report_count(fmi3Instance instance, const char *function, size_t *n, size_t value) {
+    BEGIN(function, MODE_ANY);
+    if (!n) {
+        fmu_error(inst, "%s: the count argument is NULL", function);
+        return fmi3Error;
+    }
+    *n = value;
+    return fmi3OK;
 }
 
 fmi3Status fmi3GetNumberOfEventIndicators(fmi3Instance instance, size_t *nEventIndicators) {
-    (void)nEventIndicators;
-    ME_ONLY("fmi3GetNumberOfEventIndicators");
+    return report_count(instance, "fmi3GetNumberOfEventIndicators", nEventIndicators, MODEL_N_EVENT_INDICATORS);
 }
 
 fmi3Status fmi3GetNumberOfContinuousStates(fmi3Instance instance, size_t *nContinuousStates) {
-    (void)nContinuousStates;
-    ME_ONLY("fmi3GetNumberOfContinuousStates");
+    return report_count(instance, "fmi3GetNumberOfContinuousStates", nContinuousStates, MODEL_N_STATES);
 }
 
 /* ------------------------------------------------------------------ co-simulation */
@@ -457,7 +511,7 @@ fmi3Status fmi3DoStep(fmi3Instance instance, fmi3Float64 currentCommunicationPoi
                       fmi3Boolean *eventHandlingNeeded, fmi3Boolean *terminateSimulation, fmi3Boolean *earlyReturn,
                       fmi3Float64 *lastSuccessfulTime) {
     (void)noSetFMUStatePriorToCurrentPoint;
-    BEGIN("fmi3DoStep", MODE_STEP);
+    BEGIN_FOR("fmi3DoStep", MODE_STEP, false);
     const FmuStatus status = fmu_do_step(inst, "fmi3DoStep", currentCommunicationPoint, communicationStepSize);
     if (eventHandlingNeeded) *eventHandlingNeeded = fmi3False;
     if (terminateSimulation) *terminateSimulation = fmi3False;

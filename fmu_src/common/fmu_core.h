@@ -1,10 +1,11 @@
-/* Version-independent core of the shared FMI 2.0 / 3.0 co-simulation layer.
+/* Version-independent core of the shared FMI 2.0 / 3.0 layer (co-simulation and Model Exchange).
  *
  * fmi2_api.c and fmi3_api.c translate the FMI calls of their version into these functions;
  * the core owns the instance, the call-sequence state machine, logging, variable access with
- * validation, fixed-step sub-stepping inside doStep, sampled updates, FMU state and reset.
- * A model supplies its variables (generated model_variables.h), its state (model.h) and the
- * hooks below (model.c). */
+ * validation, fixed-step sub-stepping inside doStep, the Model Exchange calls (continuous
+ * states, derivatives, event indicators, time events of sampled models), sampled updates, FMU
+ * state and reset. A model supplies its variables and continuous states (generated
+ * model_variables.h), its state (model.h) and the hooks below (model.c). */
 #ifndef FMU_CORE_H
 #define FMU_CORE_H
 
@@ -32,10 +33,14 @@ typedef enum {
     MODE_INIT = 1u << 1,
     MODE_STEP = 1u << 2,
     MODE_TERMINATED = 1u << 3,
-    MODE_ERROR = 1u << 4
+    MODE_ERROR = 1u << 4,
+    MODE_EVENT = 1u << 5,     /* Model Exchange: event mode */
+    MODE_CONTINUOUS = 1u << 6 /* Model Exchange: continuous-time mode */
 } FmuMode;
 
-#define MODE_ANY (MODE_INSTANTIATED | MODE_INIT | MODE_STEP | MODE_TERMINATED | MODE_ERROR)
+#define MODE_ANY (MODE_INSTANTIATED | MODE_INIT | MODE_STEP | MODE_TERMINATED | MODE_ERROR | MODE_EVENT | MODE_CONTINUOUS)
+/* After initialization: stepping (co-simulation) or integrating (Model Exchange). */
+#define MODE_RUNNING (MODE_STEP | MODE_EVENT | MODE_CONTINUOUS)
 
 struct Instance;
 
@@ -51,9 +56,11 @@ typedef struct {
     double input_time;       /* time at which an input was last set [s] */
     double sample_wait;      /* [s] from time to the next sample instant (models with a sample period):
                               * kept from the host's step sizes, so that the sample grid follows the
-                              * host's clock whether it multiplies or accumulates */
+                              * host's clock whether it multiplies or accumulates (co-simulation) */
     bool initialized;        /* the initial state has been computed from the current values */
     bool outputs_valid;      /* outputs are up to date with state and inputs */
+    double samples_done;     /* sample instants run since the start (Model Exchange: the next one is
+                              * at start_time + samples_done Ts, from a count, not a sum) */
     ModelVariables v;        /* all FMI-visible variables */
     double x[FMU_STATE_ALLOC]; /* continuous states */
     ModelState s;            /* model-specific internal state */
@@ -73,6 +80,7 @@ typedef struct Instance {
     void *host_environment;   /* the host's environment pointer */
     bool log_on[FMU_N_LOG_CATEGORIES]; /* per category (index FMU_LOG_*, generated) */
     FmuMode mode;
+    bool model_exchange;      /* instantiated for Model Exchange (else co-simulation) */
     FmuSnapshot d;
     FmuCache *cache;          /* see fmu_cache_new; NULL for models without such data */
     FmuState **states;        /* the FMU states this instance made and has not freed: set, free and */
@@ -95,6 +103,13 @@ typedef struct {
     /* Largest internal integration step [s]; the core sub-steps doStep with RK4. */
     double (*max_step)(const Instance *inst);
     void (*derivatives)(const Instance *inst, double t, const double x[], double dxdt[]);
+    /* Model Exchange: the right-hand side the host's solver integrates, at inst->d.time with the
+     * inputs as set. NULL: `derivatives` is it. A model whose sub-steps freeze or integrate parts
+     * themselves (begin_substep, end_substep) gives here the same equations unfrozen. */
+    void (*continuous_derivatives)(const Instance *inst, const double x[], double dxdt[]);
+    /* Model Exchange: the MODEL_N_EVENT_INDICATORS event indicators at inst->d.time and x; each
+     * changes sign where the right-hand side switches (variables.toml says which). */
+    void (*event_indicators)(const Instance *inst, const double x[], double z[]);
     /* Called before each RK4 sub-step of length h from the state x: prepare what the model keeps
      * frozen over the sub-step (e.g. friction levels). */
     void (*begin_substep)(Instance *inst, double t, double h, const double x[]);
@@ -109,8 +124,9 @@ typedef struct {
     FmuStatus (*sample)(Instance *inst);
     /* Compute the outputs at d.time from the state and the current inputs. */
     void (*outputs)(Instance *inst);
-    /* Called at the end of every successful doStep: detect and log the model's events
-     * (fmu_event) by comparing with flags kept in ModelState; FMU_WARNING makes doStep warn. */
+    /* Called at the end of every successful doStep (Model Exchange: every completed integrator
+     * step and event): detect and log the model's events (fmu_event) by comparing with flags
+     * kept in ModelState; FMU_WARNING makes doStep warn. */
     FmuStatus (*end_step)(Instance *inst);
     /* Check the model's part of a deserialized state before it is used: ModelState (Booleans as
      * bytes, see fmu_valid_bool; flags; finiteness) and relations between the parameters that
@@ -126,7 +142,7 @@ typedef struct {
 extern const ModelHooks model_hooks;
 
 /* --- life cycle --- */
-Instance *fmu_create(const char *instance_name, const char *resource_dir, bool logging_on,
+Instance *fmu_create(const char *instance_name, const char *resource_dir, bool logging_on, bool model_exchange,
                      FmuEmitFunction emit, void (*host_logger)(void), void *host_environment);
 void fmu_destroy(Instance *inst);
 FmuStatus fmu_setup_experiment(Instance *inst, double start_time);
@@ -135,8 +151,31 @@ FmuStatus fmu_exit_initialization(Instance *inst);
 FmuStatus fmu_terminate(Instance *inst);
 FmuStatus fmu_reset(Instance *inst);
 FmuStatus fmu_do_step(Instance *inst, const char *function, double current_time, double step_size);
-/* True when the current time is a sample instant whose update has not run yet. */
+/* True when the current time is a sample instant whose update has not run yet (Model Exchange:
+ * in initialization and event mode only; in continuous-time mode the outputs hold). */
 bool fmu_sample_due(const Instance *inst);
+
+/* --- Model Exchange (fmu_me.c) ---
+ * The array calls check their length against MODEL_N_STATES / MODEL_N_EVENT_INDICATORS and
+ * refuse NULL arrays; a non-finite state is refused naming it and changes nothing. */
+typedef struct {
+    bool needs_update;      /* call update again (never: all due samples run in one call) */
+    bool terminate;
+    bool nominals_changed;
+    bool values_changed;    /* continuous states changed at the event (never here) */
+    bool next_time_defined; /* sampled models: the next sample instant */
+    double next_time;       /* [s] */
+} FmuEventInfo;
+FmuStatus fmu_me_set_time(Instance *inst, const char *function, double time);
+FmuStatus fmu_me_set_states(Instance *inst, const char *function, const double x[], size_t nx);
+FmuStatus fmu_me_get_states(Instance *inst, const char *function, double x[], size_t nx);
+FmuStatus fmu_me_get_derivatives(Instance *inst, const char *function, double dxdt[], size_t nx);
+FmuStatus fmu_me_get_event_indicators(Instance *inst, const char *function, double z[], size_t nz);
+FmuStatus fmu_me_get_nominals(Instance *inst, const char *function, double nominals[], size_t nx);
+FmuStatus fmu_me_enter_event_mode(Instance *inst);
+FmuStatus fmu_me_update_discrete_states(Instance *inst, const char *function, FmuEventInfo *info);
+FmuStatus fmu_me_enter_continuous_mode(Instance *inst);
+FmuStatus fmu_me_completed_step(Instance *inst, const char *function, bool *enter_event_mode, bool *terminate);
 
 /* --- logging ---
  * Messages are formatted here and passed to the host under one of the generated categories
