@@ -17,7 +17,10 @@ static const double MODE_B[2] = {1.875104068711961, 4.694091132974175};
 /* Mount motion at time t. The inputs are values at the time they were set; within a step they are
  * extrapolated with their rates and with accelerations estimated from the rates of the previous
  * step, so that the mount velocity does not jump at communication points (the friction responds
- * to relative velocity, far below the jumps a held velocity makes). */
+ * to relative velocity, far below the jumps a held velocity makes). In Model Exchange the same
+ * holds between the times the host sets the inputs (without the acceleration estimate, which
+ * needs steps): a host that sets them at every evaluation gets them as they are, one that holds
+ * them over its integrator steps (fmpy's CVode) gets the position moved on with its rate. */
 typedef struct {
     double x, v, psi, r;
 } Mount;
@@ -25,8 +28,6 @@ typedef struct {
 static Mount mount_at(const Instance *inst, double t) {
     const ModelVariables *p = &inst->d.v;
     const ModelState *s = &inst->d.s;
-    if (inst->model_exchange) /* the host sets the inputs at the time it evaluates */
-        return (Mount){p->x_mount, p->v_mount, p->psi_mount, p->r_mount};
     const double tau = t - inst->d.input_time;
     return (Mount){p->x_mount + (p->v_mount + 0.5 * s->a_mount_est * tau) * tau, p->v_mount + s->a_mount_est * tau,
                    p->psi_mount + (p->r_mount + 0.5 * s->yaw_acc_est * tau) * tau, p->r_mount + s->yaw_acc_est * tau};
@@ -640,13 +641,13 @@ static bool check_state(const FmuSnapshot *d, char *why, size_t why_size) {
  * order). Indicators of limits that are switched off (limits_enabled false) stay at 1. */
 static void event_indicators(const Instance *inst, const double x[], double z[]) {
     const ModelVariables *p = &inst->d.v;
-    double dxdt[MODEL_N_STATES], rate[N_FRICTION];
+    double dxdt[MODEL_N_STATES];
     Observation obs;
     Friction own;
     const Mount m = mount_at(inst, inst->d.time);
-    evaluate(inst, x, &m, friction_now(inst, x, &m, &own), true, dxdt, &obs);
-    contact_rates(p, x, &m, rate);
-    for (int k = 0; k < N_FRICTION; k++) z[k] = rate[k];
+    const Friction *f = friction_now(inst, x, &m, &own);
+    evaluate(inst, x, &m, f, true, dxdt, &obs);
+    for (int k = 0; k < N_FRICTION; k++) z[k] = fabs(x[BRISTLES + k]) - f->z_breakaway[k];
     const double free_travel = 0.5 * p->stroke - p->stop_zone;
     const bool limits = p->limits_enabled;
     for (int side = LEFT; side <= RIGHT; side++) {
@@ -654,17 +655,14 @@ static void event_indicators(const Instance *inst, const double x[], double z[])
         z[6 + side] = limits ? p->p_valve_max - fabs(obs.command[side]) : 1.0;
         z[8 + side] = obs.command[side];
     }
-    for (int k = 0; k < 4; k++) {
-        z[10 + 2 * k] = limits ? p->p_supply - x[PA_L + k] : 1.0;
-        z[11 + 2 * k] = limits ? x[PA_L + k] : 1.0;
-    }
-    z[18] = limits ? p->Q_pump - obs.fill_total : 1.0;
+    for (int k = 0; k < 4; k++) z[10 + k] = limits ? p->p_supply - x[PA_L + k] : 1.0;
+    z[14] = limits ? p->Q_pump - obs.fill_total : 1.0;
 }
 
 /* The state vector and the indicators of variables.toml are the ones this file uses. */
 typedef char state_layout_matches_table[(MODEL_N_STATES == BRISTLES + N_FRICTION && STATE_p_A_left == PA_L &&
                                          STATE_valve_A_left == VALVES && STATE_z_seal_left == BRISTLES &&
-                                         STATE_jolt_rate == RATES && MODEL_N_EVENT_INDICATORS == 19) ? 1 : -1];
+                                         STATE_jolt_rate == RATES && MODEL_N_EVENT_INDICATORS == 15) ? 1 : -1];
 
 const ModelHooks model_hooks = {
     .initialize = initialize,

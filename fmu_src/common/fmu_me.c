@@ -81,8 +81,7 @@ FmuStatus fmu_me_set_time(Instance *inst, const char *function, double time) {
         fmu_error(inst, "%s: time = %.17g s is before the start time %.17g s", function, time, inst->d.start_time);
         return FMU_ERROR;
     }
-    inst->d.time = time;
-    inst->d.input_time = time; /* inputs are the host's values at this time: nothing to extrapolate */
+    inst->d.time = time; /* input_time stays: the inputs were set then (models may extrapolate them) */
     inst->d.outputs_valid = false;
     return FMU_OK;
 }
