@@ -44,6 +44,7 @@ def compile_tool(name: str, out_dir: str | Path, extra_flags: Sequence[str] = ()
     out.parent.mkdir(parents=True, exist_ok=True)
     command = [compiler(), "-std=c99", "-O2", "-Wall", "-Wextra", "-Werror", *extra_flags, f"-I{TOOLS_DIR}",
                f"-I{fmi_headers_dir()}", str(TOOLS_DIR / f"{name}.c"), str(TOOLS_DIR / "fmi_host.c"),
+               str(TOOLS_DIR / "fmi_host_me.c"),
                "-o", str(out), "-ldl", "-lm"]
     result = subprocess.run(command, capture_output=True, text=True)
     if result.returncode != 0:
@@ -89,6 +90,8 @@ class FmuBinary:
     library: Path
     resource: str  # FMI 2: file URI of resources/; FMI 3: its path with a trailing '/'
     variables: Mapping[str, Variable]
+    n_states: int = 0  # Model Exchange: continuous states and event indicators
+    n_indicators: int = 0
 
     @classmethod
     def unpack(cls, fmu: str | Path, folder: str | Path) -> "FmuBinary":
@@ -118,7 +121,8 @@ class FmuBinary:
                 high = high if high is not None else float(max(values))
             variables[v.name] = Variable(v.name, v.valueReference, kind, v.causality, v.variability, count,
                                          v.unit, v.start, low, high, items)
-        return cls(fmu, version, md.guid, library, resource, variables)
+        return cls(fmu, version, md.guid, library, resource, variables, md.numberOfContinuousStates,
+                   md.numberOfEventIndicators)
 
     def vr(self, name: str) -> int:
         try:
@@ -262,7 +266,8 @@ def run_fuzzer(exe: Path, binary: FmuBinary, seed: int, n: int, first: int = 0, 
         path = Path(tmp) / "variables.txt"
         path.write_text(fuzz_variables(binary))
         result = subprocess.run([str(exe), str(binary.library), str(binary.version), binary.token, binary.resource,
-                                 str(path), str(seed), str(n), str(first)], capture_output=True, text=True,
+                                 str(path), str(seed), str(n), str(first), str(binary.n_states),
+                                 str(binary.n_indicators)], capture_output=True, text=True,
                                 timeout=timeout, env=dict(env) if env is not None else None)
     return ToolRun(result.returncode, _kv(result.stdout), result.stdout, result.stderr)
 

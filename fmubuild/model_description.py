@@ -46,7 +46,7 @@ def _description(v: Variable) -> str:
 
 def _units(parent: ET.Element, table: ModelTable) -> None:
     used = sorted({v.unit for v in table.variables if v.unit} | {"s"} | {st.unit for st in table.states}
-                  | {st.derivative_unit for st in table.states})
+                  | {st.derivative_unit for st in table.states} | {e.unit for e in table.event_indicators})
     shown = {(v.unit, v.display_unit) for v in table.variables if v.display_unit}
     defs = ET.SubElement(parent, "UnitDefinitions")
     for name in used:
@@ -154,7 +154,7 @@ def _me_variables(table: ModelTable) -> list[tuple[str, int, str, dict[str, str]
         out.append((st.derivative_name, table.derivative_value_reference(k), f"Time derivative of {st.name}",
                     {"unit": st.derivative_unit, "derivative": str(k)}))
     for k, e in enumerate(table.event_indicators):
-        out.append((e.name, table.indicator_value_reference(k), f"Event indicator: {e.description}", {}))
+        out.append((e.name, table.indicator_value_reference(k), f"Event indicator: {e.description}", {"unit": e.unit}))
     return out
 
 

@@ -13,7 +13,7 @@ For Model Exchange a table declares its continuous states in ``[states.<name>]``
 the model's state vector (unit, ``nominal`` with its ``source``, description, and optionally
 ``depends_on``: the states and inputs the state's derivative depends on; without it the
 derivative is declared to depend on all of them), and the places where its right-hand side
-switches in ``[event_indicators.<name>]`` (a description saying what changes sign). Both become
+switches in ``[event_indicators.<name>]`` (a description saying what changes sign, and its unit). Both become
 local variables of modelDescription.xml (the states, ``der(<name>)`` and the indicators), with
 value references after the other variables. :func:`discover_models` lists the
 models, :func:`load_model_table` reads and checks a table; the XML generator, the C generator and
@@ -43,7 +43,7 @@ _KEYS = {
 _MODEL_KEYS = {"name", "description", "default_step", "default_stop_time", "sample_period", "resources",
                "design_file"}
 _STATE_KEYS = {"unit", "nominal", "description", "source", "depends_on"}
-_INDICATOR_KEYS = {"description"}
+_INDICATOR_KEYS = {"description", "unit"}
 _IDENTIFIER = re.compile(r"^[A-Za-z_][A-Za-z0-9_]*$")
 
 
@@ -126,6 +126,7 @@ class EventIndicator:
 
     name: str
     description: str
+    unit: str
 
 
 def derivative_unit(unit: str) -> str:
@@ -464,10 +465,11 @@ def _indicators(path: Path, section: Mapping[str, Any], variables: list[Variable
         where = f"[event_indicators.{name}]"
         if not _IDENTIFIER.match(name) or name in taken:
             raise _fail(path, where, "an event indicator's name must be an identifier that no variable or state has")
-        if set(entry) - _INDICATOR_KEYS or not entry.get("description"):
-            raise _fail(path, where, "an event indicator has a description (what changes sign) and nothing else")
+        if set(entry) - _INDICATOR_KEYS or not entry.get("description") or entry.get("unit") not in UNITS:
+            raise _fail(path, where, "an event indicator has a description (what changes sign) and a unit of "
+                                     "fmubuild/units.py, and nothing else")
         taken.add(name)
-        out.append(EventIndicator(name, entry["description"]))
+        out.append(EventIndicator(name, entry["description"], entry["unit"]))
     return tuple(out)
 
 

@@ -265,7 +265,7 @@ def test_non_finite_values_are_refused_naming_the_variable_and_keep_the_old_valu
         inst.setup(0.0)
         assert inst.enter_init() == OK
         for v in target.vars(kind="real"):
-            if v.causality == "output":
+            if v.causality in ("output", "local"):  # computed: states, derivatives, event indicators
                 continue
             n = v.count if target.version == 3 else 1
             status, before = inst.get("real", [v.vr], n)
@@ -637,8 +637,14 @@ def _crafted(target) -> dict[str, tuple[bytes, str]]:
     add("variables offset", "layout does not match", lambda s: s.set_header(variables_offset=0))
     add("model state size", "layout does not match", lambda s: s.set_header(model_state_size=1))
     add("cache size", "serialized state has", lambda s: s.set_header(cache_size=s.header()["cache_size"] + 8))
-    for mode in (0, 3, 7, 32, 2**31):
+    for mode in (0, 3, 7, 128, 2**31):
         add(f"mode {mode}", "is not a mode", lambda s, m=mode: s.set_header(mode=m))
+    # a co-simulation instance's state claiming Model Exchange's event or continuous-time mode
+    for mode in (32, 64):
+        add(f"mode {mode} (Model Exchange)", "cannot be used by a co-simulation instance",
+            lambda s, m=mode: s.set_header(mode=m))
+    for count in (math.nan, -1.0, 0.5, 1e300):
+        add(f"samples done {count}", "count of sample instants", lambda s, c=count: s.set_core(samples_done=c))
     add("step mode never initialized", "never initialized",
         lambda s: s.put(s.region("core")[0] + 32, b"\0"))
     add("initialized flag 2", "not a Boolean", lambda s: s.put(s.region("core")[0] + 32, b"\2"))

@@ -102,7 +102,7 @@ static void note(Inst *inst, int status, const char *message) {
 }
 
 /* FMI 2: the message is a format; ours escape '%' as "%%", which this prints as '%'. */
-static void logger2(fmi2ComponentEnvironment env, fmi2String name, fmi2Status status, fmi2String category,
+void host_logger2(fmi2ComponentEnvironment env, fmi2String name, fmi2Status status, fmi2String category,
                     fmi2String message, ...) {
     (void)name; (void)category;
     char text[4096];
@@ -113,7 +113,7 @@ static void logger2(fmi2ComponentEnvironment env, fmi2String name, fmi2Status st
     note((Inst *)env, (int)status, text);
 }
 
-static void logger3(fmi3InstanceEnvironment env, fmi3Status status, fmi3String category, fmi3String message) {
+void host_logger3(fmi3InstanceEnvironment env, fmi3Status status, fmi3String category, fmi3String message) {
     (void)category;
     note((Inst *)env, (int)status, message);
 }
@@ -124,7 +124,7 @@ int inst_new(Inst *inst, const FmuLib *lib, const char *name, const char *token,
     inst->lib = lib;
     inst->quiet = quiet;
     if (lib->version == 2) {
-        inst->cb2.logger = logger2;
+        inst->cb2.logger = host_logger2;
         inst->cb2.allocateMemory = calloc;
         inst->cb2.freeMemory = free;
         inst->cb2.componentEnvironment = inst;
@@ -132,7 +132,7 @@ int inst_new(Inst *inst, const FmuLib *lib, const char *name, const char *token,
                                     logging_on ? fmi2True : fmi2False);
     } else {
         inst->c = lib->instantiate3(name, token, resource, fmi3False, logging_on, fmi3False, fmi3False, NULL, 0, inst,
-                                    logger3, NULL);
+                                    host_logger3, NULL);
     }
     return inst->c ? 0 : -1;
 }

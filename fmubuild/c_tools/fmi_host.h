@@ -129,6 +129,11 @@ int h_debug_logging(Inst *inst, bool on, size_t n, const char *const *categories
 /* A function the FMU does not offer (which: 0..3): must be an error with a message. */
 int h_unsupported(Inst *inst, int which);
 
+/* The loggers every instance gets (the environment is its Inst: they count its messages). */
+void host_logger2(fmi2ComponentEnvironment env, fmi2String name, fmi2Status status, fmi2String category,
+                  fmi2String message, ...);
+void host_logger3(fmi3InstanceEnvironment env, fmi3Status status, fmi3String category, fmi3String message);
+
 /* Copy src into dst[size], cut to fit. */
 void copy_text(char *dst, size_t size, const char *src);
 

@@ -1,6 +1,6 @@
 /* Seeded random call sequences against one FMU binary (FMI 2 or 3).
  *
- *   fmu_fuzz LIBRARY VERSION TOKEN RESOURCE VARIABLES SEED N [FIRST]
+ *   fmu_fuzz LIBRARY VERSION TOKEN RESOURCE VARIABLES SEED N [FIRST [NX NZ]]
  *
  * VARIABLES: one line per variable, "VR KIND CAUSALITY COUNT LOW HIGH" with KIND r/i/e/b/s (e: an
  * Enumeration), CAUSALITY p(arameter)/i(nput)/o(utput), LOW HIGH the range of an Integer or
@@ -14,7 +14,14 @@
  * returns is finite; an Enumeration (accessed with the Integer functions in FMI 2 and the Int64
  * ones in FMI 3) accepts only values in its range and gives back what was set (a value beyond
  * int32 is refused, not truncated), an OK getter returns a value in its range, and in FMI 3 the
- * Int32 functions refuse it. Prints a summary; exit 0, or 1 with the first violations. */
+ * Int32 functions refuse it. A third of the sequences instantiate for Model Exchange (NX continuous
+ * states, NZ event indicators, from modelDescription.xml) and add its calls: set time (also NaN,
+ * inf, before the start), set continuous states (also NaN or inf, wrong lengths, NULL), get
+ * states, derivatives, event indicators and nominals (before initialization too; an OK one is
+ * finite), event mode and event iteration (an OK next event time is finite), continuous-time
+ * mode, completed integrator steps and explicit Euler steps; every call also reaches the other
+ * interface's instances, which must refuse it with a message. Prints a summary; exit 0, or 1
+ * with the first violations. */
 #define _POSIX_C_SOURCE 200809L
 #include <math.h>
 #include <signal.h>
@@ -25,6 +32,7 @@
 #include <unistd.h>
 
 #include "fmi_host.h"
+#include "fmi_host_me.h"
 
 #if defined(__SANITIZE_ADDRESS__)
 #include <sanitizer/asan_interface.h>
@@ -41,6 +49,9 @@ static volatile int current_call = -1;
 static long violations, calls, steps_ok, restores_ok, deserialized_ok;
 static long enum_round_trips, enum_int32_refused; /* Enumeration values set and read back; Int32 calls refused for the type */
 static long by_status[5];
+static long me_sequences, me_steps_ok, me_events_ok; /* Model Exchange: sequences, Euler steps and events accepted */
+static MeLib me_lib;
+static int n_states, n_indicators; /* of the FMU (Model Exchange) */
 
 static uint64_t rng;
 static uint64_t next_random(void) { /* splitmix64 */
@@ -128,6 +139,7 @@ typedef struct {
     size_t buffer_size;
     double t;
     int version;
+    bool me; /* instantiated for Model Exchange */
 } Run;
 
 /* Count a violation; print the first 20 with where they happened. */
@@ -221,6 +233,99 @@ static void enumeration_call(Run *r, const Var *v, unsigned vr) {
     }
 }
 
+/* A length for a Model Exchange array: mostly right, sometimes one off or absurd. */
+static size_t me_length(int n) {
+    switch (below(8)) {
+        case 0: return (size_t)n + 1;
+        case 1: return n > 0 ? (size_t)n - 1 : 5;
+        case 2: return (size_t)-1;
+        default: return (size_t)n;
+    }
+}
+
+/* One Model Exchange call (which: 0..7), on an instance of either interface. */
+static void me_call(Run *r, int which) {
+    Inst *inst = &r->inst;
+    int last = H_OK;
+    enum { CAP = 256 };
+    double x[CAP + 2], dx[CAP + 2];
+    const int nx = n_states < CAP ? n_states : CAP, nz = n_indicators < CAP ? n_indicators : CAP;
+    switch (which) {
+        case 0: { /* set time: mostly forward from the FMU's time */
+            static const double bad[] = {NAN, INFINITY, -INFINITY, 1e20, -5.0, 2e10};
+            const double t = below(6) == 0 ? bad[below(6)] : r->t + (below(3) == 0 ? 0.0 : 1e-3 * uniform());
+            CALL(r, "setTime", me_set_time(inst, &me_lib, t));
+            if (last == H_OK) r->t = t;
+            break;
+        }
+        case 1: { /* set continuous states: perturbed, non-finite, wrong length or NULL */
+            for (int j = 0; j < nx + 2; j++) x[j] = 1e-3 * (uniform() - 0.5);
+            if (below(2)) {
+                const long before = inst->messages;
+                const int s = me_get_states(inst, &me_lib, x, (size_t)nx);
+                check(r, "getContinuousStates", s, before);
+            }
+            if (nx > 0 && below(4) == 0) x[below(nx)] = below(2) ? NAN : INFINITY;
+            const size_t n = me_length(nx);
+            if (n == (size_t)-1) CALL(r, "setContinuousStates(NULL)", me_set_states(inst, &me_lib, NULL, 3));
+            else if (n <= (size_t)nx + 2) CALL(r, "setContinuousStates", me_set_states(inst, &me_lib, x, n));
+            break;
+        }
+        case 2: { /* get states, derivatives, indicators or nominals: OK values are finite */
+            const int what = below(4);
+            const int n_right = what == 2 ? nz : nx;
+            size_t n = me_length(n_right);
+            double *out = below(12) == 0 ? NULL : dx;
+            if (n == (size_t)-1 || n > (size_t)n_right + 2) n = (size_t)n_right;
+            static const char *const names[] = {"getContinuousStates", "getDerivatives", "getEventIndicators",
+                                                "getNominals"};
+            switch (what) {
+                case 0: CALL(r, names[0], me_get_states(inst, &me_lib, out, n)); break;
+                case 1: CALL(r, names[1], me_derivatives(inst, &me_lib, out, n)); break;
+                case 2: CALL(r, names[2], me_indicators(inst, &me_lib, out, n)); break;
+                default: CALL(r, names[3], me_nominals(inst, &me_lib, out, n)); break;
+            }
+            if (last == H_OK && out) require_finite(out, n, names[what]);
+            break;
+        }
+        case 3: CALL(r, "enterEventMode", me_enter_event_mode(inst, &me_lib)); break;
+        case 4: { /* event iteration */
+            MeEvent event;
+            for (int i = 0; i < 3; i++) {
+                CALL(r, "updateDiscreteStates", me_update(inst, &me_lib, &event));
+                if (last != H_OK) break;
+                me_events_ok++;
+                if (event.next_time_defined) require_finite(&event.next_time, 1, "nextEventTime");
+                if (!event.needs_update) break;
+            }
+            break;
+        }
+        case 5: CALL(r, "enterContinuousTimeMode", me_enter_continuous(inst, &me_lib)); break;
+        case 6: {
+            bool enter = false;
+            CALL(r, "completedIntegratorStep", me_completed_step(inst, &me_lib, &enter));
+            break;
+        }
+        default: { /* an explicit Euler step of 0.1 ms */
+            CALL(r, "getContinuousStates", me_get_states(inst, &me_lib, x, (size_t)nx));
+            if (last != H_OK) break;
+            CALL(r, "getDerivatives", me_derivatives(inst, &me_lib, dx, (size_t)nx));
+            if (last != H_OK) break;
+            const double h = 1e-4;
+            for (int j = 0; j < nx; j++) x[j] += h * dx[j];
+            CALL(r, "setTime", me_set_time(inst, &me_lib, r->t + h));
+            if (last != H_OK) break;
+            r->t += h;
+            CALL(r, "setContinuousStates", me_set_states(inst, &me_lib, x, (size_t)nx));
+            if (last != H_OK) break;
+            bool enter = false;
+            CALL(r, "completedIntegratorStep", me_completed_step(inst, &me_lib, &enter));
+            me_steps_ok += last <= H_WARNING;
+            break;
+        }
+    }
+}
+
 /* One random call. */
 static void random_call(Run *r) {
     Inst *inst = &r->inst;
@@ -230,7 +335,8 @@ static void random_call(Run *r) {
     int32_t ints[8];
     bool bools[8];
     const char *strings[8];
-    const int action = below(31); /* 25, 28, 29: a good initialization, so that sequences reach step mode often */
+    /* 25, 28, 29: a good initialization, so that sequences reach step mode often; 31-38 Model Exchange */
+    const int action = below(r->me ? 45 : 33);
     switch (action) {
         case 0: CALL(r, "setup", h_setup(inst, start_time())); break;
         case 1: CALL(r, "enterInit", h_enter_init(inst)); break;
@@ -387,11 +493,17 @@ static void random_call(Run *r) {
             }
             break;
         }
+        case 31: case 32: case 33: case 34: case 35: case 36: case 37: case 38: me_call(r, action - 31); break;
         default: {
             CALL(r, "setup", h_setup(inst, 0.0));
             CALL(r, "enterInit", h_enter_init(inst));
             CALL(r, "exitInit", h_exit_init(inst));
             if (last == H_OK) r->t = 0.0;
+            if (r->me && last == H_OK) { /* the initial event, then integrate */
+                MeEvent event;
+                CALL(r, "updateDiscreteStates", me_update(inst, &me_lib, &event));
+                CALL(r, "enterContinuousTimeMode", me_enter_continuous(inst, &me_lib));
+            }
             break;
         }
     }
@@ -412,9 +524,11 @@ int main(int argc, char **argv) {
     read_variables(argv[5]);
     const uint64_t seed = strtoull(argv[6], NULL, 10);
     const long n = strtol(argv[7], NULL, 10), first = argc > 8 ? strtol(argv[8], NULL, 10) : 0;
+    n_states = argc > 10 ? atoi(argv[9]) : 0;
+    n_indicators = argc > 10 ? atoi(argv[10]) : 0;
     FmuLib lib;
     char err[1024];
-    if (lib_load(&lib, argv[1], version, err, sizeof(err)) != 0) {
+    if (lib_load(&lib, argv[1], version, err, sizeof(err)) != 0 || me_load(&me_lib, &lib, err, sizeof(err)) != 0) {
         fprintf(stderr, "%s\n", err);
         return 2;
     }
@@ -440,7 +554,12 @@ int main(int argc, char **argv) {
         const int how = below(40);
         const char *use_token = how == 0 ? "{00000000-0000-0000-0000-000000000000}" : token;
         const char *use_resource = how == 1 ? NULL : resource;
-        if (inst_new(&r.inst, &lib, "fuzz", use_token, use_resource, below(4) == 0, true) != 0) {
+        r.me = below(3) == 0;
+        me_sequences += r.me;
+        const bool logging = below(4) == 0;
+        const int made = r.me ? inst_new_me(&r.inst, &lib, &me_lib, "fuzz", use_token, use_resource, logging, true)
+                              : inst_new(&r.inst, &lib, "fuzz", use_token, use_resource, logging, true);
+        if (made != 0) {
             if (r.inst.messages == 0) {
                 violations++;
                 fprintf(stderr, "VIOLATION: instantiation failed without a message (sequence %ld)\n", k);
@@ -461,8 +580,9 @@ int main(int argc, char **argv) {
     lib_close(&lib);
     printf("sequences %ld\ninstantiated %ld\ncalls %ld\nok %ld\nwarning %ld\ndiscard %ld\nerror %ld\nfatal %ld\n"
            "steps_ok %ld\nrestores_ok %ld\ndeserialized_ok %ld\nenum_round_trips %ld\nenum_int32_refused %ld\n"
-           "violations %ld\npeak_rss_kb %ld\ncpu_s %.3f\n",
+           "me_sequences %ld\nme_steps_ok %ld\nme_events_ok %ld\nviolations %ld\npeak_rss_kb %ld\ncpu_s %.3f\n",
            n, instantiated, calls, by_status[0], by_status[1], by_status[2], by_status[3], by_status[4], steps_ok,
-           restores_ok, deserialized_ok, enum_round_trips, enum_int32_refused, violations, peak_rss_kb(), cpu_seconds());
+           restores_ok, deserialized_ok, enum_round_trips, enum_int32_refused, me_sequences, me_steps_ok,
+           me_events_ok, violations, peak_rss_kb(), cpu_seconds());
     return violations ? 1 : 0;
 }
