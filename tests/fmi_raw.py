@@ -33,6 +33,12 @@ class _Callbacks2(ctypes.Structure):
                 ("stepFinished", c_void_p), ("componentEnvironment", c_void_p)]
 
 
+class _EventInfo2(ctypes.Structure):
+    _fields_ = [("newDiscreteStatesNeeded", c_int), ("terminateSimulation", c_int),
+                ("nominalsOfContinuousStatesChanged", c_int), ("valuesOfContinuousStatesChanged", c_int),
+                ("nextEventTimeDefined", c_int), ("nextEventTime", c_double)]
+
+
 class Fmu:
     """An extracted FMU, its binary loaded once (ctypes) and its variables by name."""
 
@@ -107,6 +113,25 @@ class Fmu:
             for f in ("ExitInitializationMode", "Terminate", "Reset"):
                 sig[f"fmi3{f}"] = (c_int, [c_void_p])
             sig["fmi3FreeInstance"] = (None, [c_void_p])
+        # Model Exchange (the same signatures in both versions but for the event calls)
+        v = self.version
+        doubles = POINTER(c_double)
+        for name in ("SetContinuousStates", "GetContinuousStates", "GetNominalsOfContinuousStates",
+                     "GetEventIndicators", "GetDerivatives" if v == 2 else "GetContinuousStateDerivatives"):
+            sig[f"fmi{v}{name}"] = (c_int, [c_void_p, doubles, c_size_t])
+        sig[f"fmi{v}SetTime"] = (c_int, [c_void_p, c_double])
+        for name in ("EnterEventMode", "EnterContinuousTimeMode"):
+            sig[f"fmi{v}{name}"] = (c_int, [c_void_p])
+        if v == 2:
+            sig["fmi2NewDiscreteStates"] = (c_int, [c_void_p, POINTER(_EventInfo2)])
+            sig["fmi2CompletedIntegratorStep"] = (c_int, [c_void_p, c_int, POINTER(c_int), POINTER(c_int)])
+        else:
+            sig["fmi3InstantiateModelExchange"] = (c_void_p, [c_char_p, c_char_p, c_char_p, c_bool, c_bool, c_void_p,
+                                                              _LOG3])
+            sig["fmi3UpdateDiscreteStates"] = (c_int, [c_void_p, *[POINTER(c_bool)] * 5, POINTER(c_double)])
+            sig["fmi3CompletedIntegratorStep"] = (c_int, [c_void_p, c_bool, POINTER(c_bool), POINTER(c_bool)])
+            sig["fmi3GetNumberOfContinuousStates"] = (c_int, [c_void_p, POINTER(c_size_t)])
+            sig["fmi3GetNumberOfEventIndicators"] = (c_int, [c_void_p, POINTER(c_size_t)])
         sig[names["get_state"]] = (c_int, [c_void_p, POINTER(c_void_p)])
         sig[names["set_state"]] = (c_int, [c_void_p, c_void_p])
         sig[names["free_state"]] = (c_int, [c_void_p, POINTER(c_void_p)])
@@ -120,16 +145,27 @@ class Fmu:
         self.f = d
 
     def instantiate(self, name: str = "abuse", logging_on: bool = False, token: str | None = None,
-                    resources: bool = True, logger: bool = True) -> "Instance":
+                    resources: bool = True, logger: bool = True, model_exchange: bool = False) -> "Instance":
         """A new instance (Instance.handle is None when the FMU refused to instantiate)."""
-        return Instance(self, name, logging_on, self.token if token is None else token, resources, logger)
+        return Instance(self, name, logging_on, self.token if token is None else token, resources, logger,
+                        model_exchange)
+
+    @property
+    def n_states(self) -> int:
+        return self.binary.n_states
+
+    @property
+    def n_indicators(self) -> int:
+        return self.binary.n_indicators
 
 
 class Instance:
     """One instance; every method returns the FMI status (and the values of a getter)."""
 
-    def __init__(self, fmu: Fmu, name: str, logging_on: bool, token: str, resources: bool, logger: bool):
+    def __init__(self, fmu: Fmu, name: str, logging_on: bool, token: str, resources: bool, logger: bool,
+                 model_exchange: bool = False):
         self.fmu = fmu
+        self.model_exchange = model_exchange
         self.v = fmu.version
         self.name = name
         self.log: list[tuple[int, str]] = []  # (status, message) of every message
@@ -140,13 +176,17 @@ class Instance:
             self._cb_log = _LOG2(self._log2)
             self._callbacks = _Callbacks2(self._cb_log if logger else _LOG2(), _ALLOC(), _FREE(), None, None)
             uri = fmu.resources.as_uri() if resources else None
-            self.handle = self._call(f.fmi2Instantiate, name.encode(), 1, token.encode(),
+            self.handle = self._call(f.fmi2Instantiate, name.encode(), 0 if model_exchange else 1, token.encode(),
                                      uri.encode() if uri else None, byref(self._callbacks), 0, int(logging_on))
         else:
             self._cb_log = _LOG3(self._log3) if logger else _LOG3()
             path = (str(fmu.resources) + "/").encode() if resources else None
-            self.handle = self._call(f.fmi3InstantiateCoSimulation, name.encode(), token.encode(), path, False,
-                                     logging_on, False, False, None, 0, None, self._cb_log, None)
+            if model_exchange:
+                self.handle = self._call(f.fmi3InstantiateModelExchange, name.encode(), token.encode(), path, False,
+                                         logging_on, None, self._cb_log)
+            else:
+                self.handle = self._call(f.fmi3InstantiateCoSimulation, name.encode(), token.encode(), path, False,
+                                         logging_on, False, False, None, 0, None, self._cb_log, None)
 
     # ------------------------------------------------------------------ plumbing
 
@@ -284,6 +324,68 @@ class Instance:
         """All Real outputs, in table order."""
         vrs = [v.vr for v in self.fmu.vars("output", "real")]
         return self.get("real", vrs)
+
+    # ------------------------------------------------------------------ Model Exchange
+
+    def set_time(self, t: float) -> int:
+        return self._call(getattr(self.fmu.f, f"fmi{self.v}SetTime"), self.handle, t)
+
+    def _array_call(self, name: str, n: int, values: Sequence[float] | None = None,
+                    null: bool = False) -> tuple[int, list[float]]:
+        array = None if null else (c_double * max(1, n))(*(values or []))
+        status = self._call(getattr(self.fmu.f, f"fmi{self.v}{name}"), self.handle, array, n)
+        return status, ([] if null else list(array)[:n])
+
+    def set_states(self, x: Sequence[float], n: int | None = None, null: bool = False) -> int:
+        return self._array_call("SetContinuousStates", len(x) if n is None else n, x, null)[0]
+
+    def get_states(self, n: int | None = None, null: bool = False) -> tuple[int, list[float]]:
+        return self._array_call("GetContinuousStates", self.fmu.n_states if n is None else n, null=null)
+
+    def derivatives(self, n: int | None = None, null: bool = False) -> tuple[int, list[float]]:
+        name = "GetDerivatives" if self.v == 2 else "GetContinuousStateDerivatives"
+        return self._array_call(name, self.fmu.n_states if n is None else n, null=null)
+
+    def indicators(self, n: int | None = None, null: bool = False) -> tuple[int, list[float]]:
+        return self._array_call("GetEventIndicators", self.fmu.n_indicators if n is None else n, null=null)
+
+    def nominals(self, n: int | None = None) -> tuple[int, list[float]]:
+        return self._array_call("GetNominalsOfContinuousStates", self.fmu.n_states if n is None else n)
+
+    def enter_event_mode(self) -> int:
+        return self._call(getattr(self.fmu.f, f"fmi{self.v}EnterEventMode"), self.handle)
+
+    def enter_continuous(self) -> int:
+        return self._call(getattr(self.fmu.f, f"fmi{self.v}EnterContinuousTimeMode"), self.handle)
+
+    def update_discrete(self) -> tuple[int, bool, float | None]:
+        """fmi2NewDiscreteStates / fmi3UpdateDiscreteStates: (status, needs another update, next
+        event time or None)."""
+        if self.v == 2:
+            info = _EventInfo2()
+            status = self._call(self.fmu.f.fmi2NewDiscreteStates, self.handle, byref(info))
+            return status, bool(info.newDiscreteStatesNeeded), \
+                info.nextEventTime if info.nextEventTimeDefined else None
+        flags = [c_bool() for _ in range(5)]
+        next_time = c_double()
+        status = self._call(self.fmu.f.fmi3UpdateDiscreteStates, self.handle, *[byref(x) for x in flags],
+                            byref(next_time))
+        return status, flags[0].value, next_time.value if flags[4].value else None
+
+    def completed_step(self) -> tuple[int, bool]:
+        """completedIntegratorStep: (status, enterEventMode)."""
+        enter, terminate = (c_int(), c_int()) if self.v == 2 else (c_bool(), c_bool())
+        status = self._call(getattr(self.fmu.f, f"fmi{self.v}CompletedIntegratorStep"), self.handle, 1,
+                            byref(enter), byref(terminate))
+        return status, bool(enter.value)
+
+    def start_integration(self, start_time: float = 0.0, **values) -> float | None:
+        """initialize, the initial event, continuous-time mode; the next event time."""
+        self.initialize(start_time, **values)
+        status, _, next_time = self.update_discrete()
+        assert status == OK, self.text
+        assert self.enter_continuous() == OK, self.text
+        return next_time
 
     # ------------------------------------------------------------------ FMU state
 
