@@ -1,6 +1,7 @@
 """Seeded random call sequences (fmubuild/c_tools/fmu_fuzz.c) against every FMU: 10^4 sequences
-each, no crash, no hang, every refusal with a message, no non-finite value with status OK, an
-Enumeration only within its items and never truncated (FMI 3: Int64 access, Int32 refused).
+each, a third of them instantiated for Model Exchange; no crash, no hang, every refusal with a
+message, no non-finite value with status OK, an Enumeration only within its items and never
+truncated (FMI 3: Int64 access, Int32 refused).
 benchmarks/fmu_fuzz.py runs 10^6 per FMU."""
 
 from __future__ import annotations
@@ -24,8 +25,12 @@ def test_random_call_sequences_never_crash_hang_or_refuse_silently(fmu, c_tools,
     assert report["sequences"] == SEQUENCES and report["violations"] == 0, run.stdout
     # the sequences reach what matters: steps, restored states, deserialized states, refusals
     assert report["steps_ok"] > SEQUENCES // 2, run.stdout
-    assert report["restores_ok"] > SEQUENCES // 20 and report["deserialized_ok"] > SEQUENCES // 100, run.stdout
+    # (fewer deserializations succeed since the Model Exchange calls share the sequences: about 1 %)
+    assert report["restores_ok"] > SEQUENCES // 20 and report["deserialized_ok"] > SEQUENCES // 150, run.stdout
     assert report["error"] > report["calls"] // 10, run.stdout
+    # a third of the sequences are Model Exchange ones, and they integrate and handle events
+    assert SEQUENCES // 4 < report["me_sequences"] < SEQUENCES // 2, run.stdout
+    assert report["me_steps_ok"] > SEQUENCES // 20 and report["me_events_ok"] > SEQUENCES // 5, run.stdout
     if any(v.kind == "enum" for v in binary.variables.values()):  # Track.track
         # values set and read back unchanged (none out of range accepted, none truncated) ...
         assert report["enum_round_trips"] > SEQUENCES // 1000, run.stdout

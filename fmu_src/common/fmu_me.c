@@ -185,6 +185,12 @@ FmuStatus me_get_variable(Instance *inst, const char *function, unsigned vr, dou
         fmu_error(inst, "%s: valueReference %u is not a variable of %s", function, vr, MODEL_NAME);
         return FMU_ERROR;
     }
+    if (!isfinite(*value)) { /* only the states of a model that failed (the error state) can be so */
+        char name[96];
+        fmu_error(inst, "%s: %s is not finite (%g): %s failed at t = %g s; reset the instance", function,
+                  me_variable_name(vr, name, sizeof(name)), *value, MODEL_NAME, inst->d.time);
+        return FMU_ERROR;
+    }
     return FMU_OK;
 }
 

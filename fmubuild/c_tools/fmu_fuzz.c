@@ -502,6 +502,7 @@ static void random_call(Run *r) {
             if (r->me && last == H_OK) { /* the initial event, then integrate */
                 MeEvent event;
                 CALL(r, "updateDiscreteStates", me_update(inst, &me_lib, &event));
+                me_events_ok += last == H_OK;
                 CALL(r, "enterContinuousTimeMode", me_enter_continuous(inst, &me_lib));
             }
             break;
