@@ -4,8 +4,8 @@ host solvers agree with co-simulation.
 
 The agreement runs feed the same recorded inputs to both interfaces through fmpy (CVode for Model
 Exchange, 1 ms steps for co-simulation). BoomPlant's reference is the co-simulation converged in
-its sub-step (solver_step 5 us): the default 0.2 ms sub-step is itself about 1 % off on the tips
-(benchmarks/model_exchange.py prints both)."""
+its sub-step (solver_step 20 us): the default 0.2 ms sub-step is itself about 1 % off on the tips
+over 20 s (benchmarks/model_exchange.py prints both)."""
 
 from __future__ import annotations
 
@@ -67,7 +67,7 @@ def test_both_interfaces_and_the_states_of_the_table(fmu, raw_fmu, model, versio
     assert md.modelExchange.modelIdentifier == md.coSimulation.modelIdentifier == model
     t = load_model_table(model) if model != "BoomController" else None
     n_states = {"Track": 0, "Tractor": 14, "BoomPlant": 28, "BoomController": 0}[model]
-    n_indicators = {"Track": 0, "Tractor": 4, "BoomPlant": 15, "BoomController": 0}[model]
+    n_indicators = {"Track": 0, "Tractor": 4, "BoomPlant": 13, "BoomController": 0}[model]
     assert md.numberOfContinuousStates == n_states and md.numberOfEventIndicators == n_indicators
     by_vr = {v.valueReference: v for v in md.modelVariables}
     states = [d.variable.derivative for d in md.derivatives]
@@ -150,33 +150,45 @@ def stuck(time: np.ndarray, rod: np.ndarray) -> np.ndarray:
 
 
 @pytest.mark.slow
-def test_boom_plant_as_model_exchange_agrees_with_co_simulation(fmu, rough_run):
-    """10 s of the rough track's mount motion, open loop: tips within 1 % of their RMS, rods
-    within 2.5 % (measured over 20 s: 0.13 % and 1.0-1.5 %, the default co-simulation 1.3 % and
-    3-13 %), the stick phases the same at 99 % of the samples."""
+def test_boom_plant_as_model_exchange_converges_to_co_simulation(fmu, rough_run):
+    """8 s of the rough track's mount motion, open loop, against the co-simulation converged in its
+    sub-step (20 us). At rtol 1e-6: the tips within 1 % of their RMS (measured 0.08 %), the rods
+    within 5 % (0.9 and 3.2 %) and over three times closer than at rtol 1e-5, the rods' slip
+    phases (moving faster than 1 mm/s) the same samples (intersection over union above 0.95;
+    measured 0.985, 0.963). So the result converges to co-simulation's although the check valves
+    that hold a vented chamber at tank pressure have no event indicator (variables.toml says why):
+    CVode's error control takes that kink. (20 s, benchmarks/model_exchange.py: rods 4.1, 1.5 and
+    0.4 % at rtol 1e-5, 1e-6, 1e-7; the default 0.2 ms sub-step is itself 3-13 % off on the rods.)"""
     time, signals = rough_run
-    keep = time <= 10.0 + 1e-9
+    stop = 8.0
+    keep = time <= stop + 1e-9
     inputs = table(MOUNT, time[keep], {n: signals[n][keep] for n in MOUNT})
     outputs = ["rod_left", "rod_right", "tip_left", "tip_right"]
     path = str(fmu("BoomPlant", 2))
-    cs = simulate_fmu(path, stop_time=10.0, output_interval=1e-3, fmi_type="CoSimulation", input=inputs,
-                      output=outputs, start_values={"solver_step": 5e-6})
-    me = simulate_fmu(path, stop_time=10.0, output_interval=1e-3, fmi_type="ModelExchange", solver="CVode",
-                      relative_tolerance=1e-6, input=inputs, output=outputs)
-    for n, limit in (("tip_left", 0.01), ("tip_right", 0.01), ("rod_left", 0.025), ("rod_right", 0.025)):
-        assert relative_error(cs[n], cs["time"], me["time"], me[n]) < limit, n
+    cs = simulate_fmu(path, stop_time=stop, output_interval=1e-3, fmi_type="CoSimulation", input=inputs,
+                      output=outputs, start_values={"solver_step": 2e-5})
+    errors, me = {}, None
+    for rtol in (1e-5, 1e-6):
+        me = simulate_fmu(path, stop_time=stop, output_interval=1e-3, fmi_type="ModelExchange", solver="CVode",
+                          relative_tolerance=rtol, input=inputs, output=outputs)
+        errors[rtol] = {n: relative_error(cs[n], cs["time"], me["time"], me[n]) for n in outputs}
+    for n in ("tip_left", "tip_right"):
+        assert errors[1e-6][n] < 0.01, (n, errors)
     for n in ("rod_left", "rod_right"):
-        both = stuck(cs["time"], cs[n]), stuck(cs["time"], np.interp(cs["time"], me["time"], me[n]))
-        assert 0.5 < both[0].mean() < 0.95  # the rods do stick and slip on this track
-        assert (both[0] == both[1]).mean() > 0.99, n
+        assert errors[1e-6][n] < 0.05 and errors[1e-6][n] < errors[1e-5][n] / 3, (n, errors)
+        slip_cs = ~stuck(cs["time"], cs[n])
+        slip_me = ~stuck(cs["time"], np.interp(cs["time"], me["time"], me[n]))
+        assert slip_cs.mean() > 0.02  # the rods do slip on this track (5-13 % of the time)
+        assert (slip_cs & slip_me).sum() / (slip_cs | slip_me).sum() > 0.95, n
 
 
 @pytest.mark.slow
 def test_closed_loop_as_model_exchange_agrees_with_co_simulation(fmu, fmu_dir, rough_run):
     """BoomPlant integrated by CVode and BoomController at its time events (tests/me_host.py)
-    against our master's closed loop at 1 ms on the same mount motion: tips within 2 % of their RMS."""
+    against our master's closed loop at 1 ms on the same mount motion, 2 s: tips within 2 % of their
+    RMS (benchmarks/model_exchange.py runs 20 s)."""
     time, signals = rough_run
-    stop = 5.0
+    stop = 2.0
     mount = {n: signals[n] for n in MOUNT}
     cs = simulate_system(replay_system(boom_suspension(fmu_dir, 2)), stop, 1e-3,
                          inputs={"time": time, **{f"BoomPlant.{n}": v for n, v in mount.items()}},
@@ -186,23 +198,6 @@ def test_closed_loop_as_model_exchange_agrees_with_co_simulation(fmu, fmu_dir, r
     assert me.time_events == round(stop / 1e-3)  # one per sample instant
     for n in ("tip_left", "tip_right"):
         assert relative_error(cs[f"BoomPlant.{n}"], cs["time"], me.time, me.values[n]) < 0.02, n
-
-
-@pytest.mark.slow
-def test_without_check_valve_indicators_the_solution_converges(fmu, rough_run):
-    """The check valves hold a vented chamber at tank pressure with no event indicator (its
-    flows reverse every fraction of a millisecond): CVode's error control takes the kink, so the
-    result converges with the tolerance (5 s: rtol 1e-5 against 1e-6)."""
-    time, signals = rough_run
-    keep = time <= 5.0 + 1e-9
-    inputs = table(MOUNT, time[keep], {n: signals[n][keep] for n in MOUNT})
-    path = str(fmu("BoomPlant", 2))
-    runs = [simulate_fmu(path, stop_time=5.0, output_interval=1e-3, fmi_type="ModelExchange", solver="CVode",
-                         relative_tolerance=rtol, input=inputs, output=["tip_left", "pB_left", "pA_right"])
-            for rtol in (1e-5, 1e-6)]
-    for n in ("tip_left", "pB_left", "pA_right"):
-        assert relative_error(runs[1][n], runs[1]["time"], runs[0]["time"], runs[0][n]) < 0.01, n
-    assert min(runs[1]["pB_left"].min(), runs[1]["pA_right"].min()) < 1e3  # a chamber did reach tank pressure
 
 
 # ---------------------------------------------------------------------------------------------

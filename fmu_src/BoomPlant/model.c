@@ -653,16 +653,15 @@ static void event_indicators(const Instance *inst, const double x[], double z[])
     for (int side = LEFT; side <= RIGHT; side++) {
         z[4 + side] = free_travel - fabs(obs.rod[side]);
         z[6 + side] = limits ? p->p_valve_max - fabs(obs.command[side]) : 1.0;
-        z[8 + side] = obs.command[side];
     }
-    for (int k = 0; k < 4; k++) z[10 + k] = limits ? p->p_supply - x[PA_L + k] : 1.0;
-    z[14] = limits ? p->Q_pump - obs.fill_total : 1.0;
+    for (int k = 0; k < 4; k++) z[8 + k] = limits ? p->p_supply - x[PA_L + k] : 1.0;
+    z[12] = limits ? p->Q_pump - obs.fill_total : 1.0;
 }
 
 /* The state vector and the indicators of variables.toml are the ones this file uses. */
 typedef char state_layout_matches_table[(MODEL_N_STATES == BRISTLES + N_FRICTION && STATE_p_A_left == PA_L &&
                                          STATE_valve_A_left == VALVES && STATE_z_seal_left == BRISTLES &&
-                                         STATE_jolt_rate == RATES && MODEL_N_EVENT_INDICATORS == 15) ? 1 : -1];
+                                         STATE_jolt_rate == RATES && MODEL_N_EVENT_INDICATORS == 13) ? 1 : -1];
 
 const ModelHooks model_hooks = {
     .initialize = initialize,
