@@ -374,6 +374,21 @@ def variables_markdown(table: ModelTable) -> str:
             else:
                 lines.append(f"| `{v.name}` | {_unit_text(v)} | {desc} |")
         lines.append("")
+    if table.states:
+        lines += ["## Continuous states (Model Exchange)", "",
+                  "Local variables `<name>` and `der(<name>)`, in the order of the state vector; the nominal scales "
+                  "a host solver's absolute tolerance.", "",
+                  "| name | unit | nominal | description | derivative depends on | source of the nominal |",
+                  "|---|---|---|---|---|---|"]
+        for st in table.states:
+            deps = ", ".join(f"`{d}`" for d in st.depends_on) if st.depends_on is not None else "all states and inputs"
+            lines.append(f"| `{st.name}` | {st.unit} | {st.nominal:g} | {st.description} | {deps} | {st.source} |")
+        lines.append("")
+    if table.event_indicators:
+        lines += ["## Event indicators (Model Exchange)", "", "| name | unit | changes sign |", "|---|---|---|"]
+        for e in table.event_indicators:
+            lines.append(f"| `{e.name}` | {e.unit} | {e.description} |")
+        lines.append("")
     return "\n".join(lines)
 
 
