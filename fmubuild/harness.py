@@ -260,12 +260,14 @@ def fuzz_variables(binary: FmuBinary) -> str:
 
 
 def run_fuzzer(exe: Path, binary: FmuBinary, seed: int, n: int, first: int = 0, timeout: float | None = None,
-               env: Mapping[str, str] | None = None) -> ToolRun:
-    """Run ``n`` fuzz sequences (``first`` ... ``first + n - 1``) of ``seed`` on one FMU."""
+               env: Mapping[str, str] | None = None, prefix: Sequence[str] = ()) -> ToolRun:
+    """Run ``n`` fuzz sequences (``first`` ... ``first + n - 1``) of ``seed`` on one FMU (under
+    ``prefix``, such as valgrind and its options)."""
     with tempfile.TemporaryDirectory(prefix="fuzz_") as tmp:
         path = Path(tmp) / "variables.txt"
         path.write_text(fuzz_variables(binary))
-        result = subprocess.run([str(exe), str(binary.library), str(binary.version), binary.token, binary.resource,
+        result = subprocess.run([*prefix, str(exe), str(binary.library), str(binary.version), binary.token,
+                                 binary.resource,
                                  str(path), str(seed), str(n), str(first), str(binary.n_states),
                                  str(binary.n_indicators)], capture_output=True, text=True,
                                 timeout=timeout, env=dict(env) if env is not None else None)
