@@ -4,30 +4,10 @@
  * sets the time and the states (the initial states, slightly moved) and gets the derivatives.
  * Prints the mean CPU time [us] of one fmi2GetDerivatives and of one fmi2SetTime +
  * fmi2SetContinuousStates + fmi2GetDerivatives. */
-#define _POSIX_C_SOURCE 199309L
-#include <dlfcn.h>
+#include "bench_host.h"
+
 #include <math.h>
-#include <stdio.h>
 #include <stdlib.h>
-#include <time.h>
-
-#include "fmi2Functions.h"
-
-static void logger(fmi2ComponentEnvironment env, fmi2String name, fmi2Status status, fmi2String category,
-                   fmi2String message, ...) {
-    (void)env; (void)category;
-    fprintf(stderr, "[%s %d] %s\n", name, (int)status, message);
-}
-
-#define LOAD(T, name)                                              \
-    T name = (T)dlsym(lib, #name);                                 \
-    if (!name) { fprintf(stderr, "missing %s\n", #name); return 2; }
-
-static double cpu_seconds(void) {
-    struct timespec ts;
-    clock_gettime(CLOCK_PROCESS_CPUTIME_ID, &ts);
-    return (double)ts.tv_sec + 1e-9 * (double)ts.tv_nsec;
-}
 
 enum { MAX_STATES = 256 };
 

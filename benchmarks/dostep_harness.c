@@ -1,30 +1,10 @@
 /* Times fmi2DoStep of an FMU binary without any Python in the way.
  * usage: dostep_harness LIBRARY GUID RESOURCE_URI STEP_S N_STEPS INPUT_VR
  * Prints the mean CPU time of one doStep (with the input INPUT_VR changed every step). */
-#define _POSIX_C_SOURCE 199309L
-#include <dlfcn.h>
+#include "bench_host.h"
+
 #include <math.h>
-#include <stdio.h>
 #include <stdlib.h>
-#include <time.h>
-
-#include "fmi2Functions.h"
-
-static void logger(fmi2ComponentEnvironment env, fmi2String name, fmi2Status status, fmi2String category,
-                   fmi2String message, ...) {
-    (void)env; (void)category;
-    fprintf(stderr, "[%s %d] %s\n", name, (int)status, message);
-}
-
-#define LOAD(T, name)                                              \
-    T name = (T)dlsym(lib, #name);                                 \
-    if (!name) { fprintf(stderr, "missing %s\n", #name); return 2; }
-
-static double cpu_seconds(void) {
-    struct timespec ts;
-    clock_gettime(CLOCK_PROCESS_CPUTIME_ID, &ts);
-    return (double)ts.tv_sec + 1e-9 * (double)ts.tv_nsec;
-}
 
 int main(int argc, char **argv) {
     if (argc != 7) {

@@ -24,7 +24,6 @@ import subprocess
 import sys
 import tempfile
 import time
-import zipfile
 from pathlib import Path
 
 import fmpy
@@ -32,27 +31,20 @@ import numpy as np
 
 from cosim.master import simulate_system
 from fmubuild.build import build_all
-from fmubuild.compiler import compiler, fmi_headers_dir
 from models.mount_replay import replay_system
 from models.suspension import boom_suspension
 
 HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE.parent))  # the test host of the closed loop
-from tests.me_host import MOUNT, run_closed_loop  # noqa: E402
+from c_harness import prepare  # noqa: E402  (benchmarks/c_harness.py, beside this script)
+from tests.me_host import MOUNT, relative_error, run_closed_loop, table  # noqa: E402
 
 WHEELS = ("z_fl", "z_fr", "z_rl", "z_rr")
 RODS_TIPS = ("rod_left", "rod_right", "tip_left", "tip_right")
 
 
 def derivative_cost_us(fmu: Path, work: Path, n_calls: int = 200_000, repeats: int = 5) -> tuple[float, float]:
-    md = fmpy.read_model_description(str(fmu))
-    unzipped = work / "unzipped"
-    with zipfile.ZipFile(fmu) as z:
-        z.extractall(unzipped)
-    harness = work / "derivative_harness"
-    subprocess.run([compiler(), "-O2", "-std=c99", f"-I{fmi_headers_dir()}", str(HERE / "derivative_harness.c"),
-                    "-o", str(harness), "-ldl", "-lm"], check=True)
-    library = unzipped / "binaries" / "linux64" / f"{md.modelExchange.modelIdentifier}.so"
+    md, unzipped, harness, library = prepare(fmu, work, "derivative_harness")
     runs = []
     for _ in range(repeats):
         out = subprocess.run([str(harness), str(library), md.guid, (unzipped / "resources").as_uri(),
@@ -68,19 +60,6 @@ def recorded_inputs(fmu_dir: Path, stop: float) -> tuple[np.ndarray, dict[str, n
     rec = simulate_system(boom_suspension(fmu_dir, 2), stop, 1e-3, parameters={"BoomController.enabled": False},
                           outputs=names, progress=False)
     return rec["time"], {n.split(".")[1]: rec[n] for n in names}
-
-
-def table(names, time, columns) -> np.ndarray:
-    out = np.zeros(len(time), dtype=[("time", float)] + [(n, float) for n in names])
-    out["time"] = time
-    for n in names:
-        out[n] = columns[n]
-    return out
-
-
-def relative(reference, time, other) -> float:
-    return float(np.sqrt(np.mean((np.interp(time, other["time"], other[reference[1]]) - reference[0]) ** 2)) /
-                 np.sqrt(np.mean(reference[0] ** 2)))
 
 
 def slip_overlap(time, a, b) -> float:
@@ -106,7 +85,7 @@ def agreement(path: str, inputs: np.ndarray, stop: float, tolerances) -> None:
     print(f"BoomPlant, {stop:g} s of the rough track's mount motion, open loop, against co-simulation with 5 us "
           "sub-steps (RMS of the difference / RMS; slip phases: intersection over union):")
     for label, run, wall in runs:
-        errors = ", ".join(f"{n} {100 * relative((ref[n], n), t, run):.2f} %" for n in RODS_TIPS)
+        errors = ", ".join(f"{n} {100 * relative_error(ref[n], t, run['time'], run[n]):.2f} %" for n in RODS_TIPS)
         slips = ", ".join(f"{slip_overlap(t, ref[n], np.interp(t, run['time'], run[n])):.3f}"
                           for n in ("rod_left", "rod_right"))
         print(f"  {label}: {errors}; slip phases {slips}" + (f" ({wall:.0f} s wall)" if wall else ""))
@@ -156,7 +135,7 @@ def main() -> None:
         me = fmpy.simulate_fmu(tractor, stop_time=20.0, output_interval=1e-3, fmi_type="ModelExchange",
                                solver="CVode", relative_tolerance=1e-6, input=wheels, output=list(MOUNT))
         print("Tractor, 20 s of the rough track, Model Exchange (rtol 1e-6) against co-simulation at 1 ms: " +
-              ", ".join(f"{n} {100 * relative((cs[n], n), cs['time'], me):.2f} %" for n in MOUNT))
+              ", ".join(f"{n} {100 * relative_error(cs[n], cs['time'], me['time'], me[n]):.2f} %" for n in MOUNT))
 
         if not args.no_closed_loop:
             mount = {n: signals_60[n] for n in MOUNT}
@@ -167,7 +146,7 @@ def main() -> None:
             start = time.perf_counter()
             run = run_closed_loop(plant, fmu_dir / "fmi2" / "BoomController.fmu", time_60, mount, 20.0)
             wall = time.perf_counter() - start
-            errors = ", ".join(f"{n} {100 * relative((ref[f'BoomPlant.{n}'], n), ref['time'], {'time': run.time, n: run.values[n]}):.2f} %"
+            errors = ", ".join(f"{n} {100 * relative_error(ref[f'BoomPlant.{n}'], ref['time'], run.time, run.values[n]):.2f} %"
                                for n in ("tip_left", "tip_right"))
             print(f"Closed loop, 20 s, BoomPlant and BoomController as Model Exchange (test host, CVode rtol 1e-6) "
                   f"against our master at 1 ms: {errors} ({run.state_events} state events, {run.time_events} time "

@@ -14,30 +14,22 @@ import argparse
 import subprocess
 import tempfile
 import time
-import zipfile
 from pathlib import Path
 
 import fmpy
 import numpy as np
 
 from fmubuild.build import build_model
-from fmubuild.compiler import compiler, fmi_headers_dir
 from plant.parameters import default_parameters
 from plant.simulate import simulate_plant
+from c_harness import prepare  # benchmarks/c_harness.py, beside this script
 
 HERE = Path(__file__).resolve().parent
 
 
 def dostep_cost_us(fmu: Path, work: Path, step_s: float = 1e-3, n_steps: int = 20000, repeats: int = 5) -> float:
-    md = fmpy.read_model_description(str(fmu))
-    unzipped = work / "unzipped"
-    with zipfile.ZipFile(fmu) as z:
-        z.extractall(unzipped)
-    harness = work / "dostep_harness"
-    subprocess.run([compiler(), "-O2", "-std=c99", f"-I{fmi_headers_dir()}", str(HERE / "dostep_harness.c"),
-                    "-o", str(harness), "-ldl", "-lm"], check=True)
+    md, unzipped, harness, library = prepare(fmu, work, "dostep_harness")
     vr = next(v.valueReference for v in md.modelVariables if v.name == "u_left")
-    library = unzipped / "binaries" / "linux64" / f"{md.coSimulation.modelIdentifier}.so"
     costs = []
     for _ in range(repeats):
         out = subprocess.run([str(harness), str(library), md.guid, (unzipped / "resources").as_uri(), str(step_s),

@@ -20,6 +20,21 @@ from fmpy.sundials import CVodeSolver
 MOUNT = ("x_mount", "v_mount", "psi_mount", "r_mount")
 
 
+def table(names, time: np.ndarray, columns) -> np.ndarray:
+    """An fmpy input table: ``time`` and the ``names`` columns."""
+    out = np.zeros(len(time), dtype=[("time", float)] + [(n, float) for n in names])
+    out["time"] = time
+    for n in names:
+        out[n] = columns[n]
+    return out
+
+
+def relative_error(reference: np.ndarray, time: np.ndarray, other_time: np.ndarray, other: np.ndarray) -> float:
+    """RMS of the difference over the RMS of the reference (other interpolated on its times)."""
+    return float(np.sqrt(np.mean((np.interp(time, other_time, other) - reference) ** 2)) /
+                 np.sqrt(np.mean(reference ** 2)))
+
+
 @dataclass
 class MeRun:
     """A run's samples: ``time`` [s] and the requested plant outputs, and its counts."""

@@ -21,28 +21,11 @@ from fmubuild.variables import load_model_table
 from models.mount_replay import replay_system
 from models.suspension import boom_suspension
 from tests.fmi_raw import OK
-from tests.me_host import MOUNT, run_closed_loop
+from tests.me_host import MOUNT, relative_error, run_closed_loop, table
 
 MODELS = ("Track", "Tractor", "BoomPlant", "BoomController")
 ALL = [(m, v) for m in MODELS for v in (2, 3)]
 WHEELS = ("z_fl", "z_fr", "z_rl", "z_rr")
-
-
-def rms(x: np.ndarray) -> float:
-    return float(np.sqrt(np.mean(np.square(x))))
-
-
-def relative_error(reference: np.ndarray, time: np.ndarray, other_time: np.ndarray, other: np.ndarray) -> float:
-    """RMS of the difference over the RMS of the reference (other interpolated on its times)."""
-    return rms(np.interp(time, other_time, other) - reference) / rms(reference)
-
-
-def table(names, time, columns) -> np.ndarray:
-    out = np.zeros(len(time), dtype=[("time", float)] + [(n, float) for n in names])
-    out["time"] = time
-    for n in names:
-        out[n] = columns[n]
-    return out
 
 
 @pytest.fixture(scope="module")

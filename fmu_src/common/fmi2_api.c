@@ -23,14 +23,9 @@
     if (!fmu_allowed(inst, function, allowed)) return fmi2Error
 
 /* A function of one interface called on an instance of the other is refused by name. */
-#define BEGIN_FOR(function, allowed, me)                                                                  \
-    BEGIN(function, MODE_ANY);                                                                            \
-    if (inst->model_exchange != (me)) {                                                                   \
-        fmu_error(inst, "%s is a %s function; this instance was instantiated for %s", function,           \
-                  (me) ? "Model Exchange" : "co-simulation", (me) ? "co-simulation" : "Model Exchange");   \
-        return fmi2Error;                                                                                 \
-    }                                                                                                     \
-    if (!fmu_allowed(inst, function, allowed)) return fmi2Error
+#define BEGIN_FOR(function, allowed, me)                                                              \
+    BEGIN(function, MODE_ANY);                                                                        \
+    if (!fmu_interface(inst, function, me) || !fmu_allowed(inst, function, allowed)) return fmi2Error
 
 static fmi2Status status2(FmuStatus s) { return (fmi2Status)s; }
 

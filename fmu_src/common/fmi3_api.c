@@ -22,14 +22,9 @@
     if (!fmu_allowed(inst, function, allowed)) return fmi3Error
 
 /* A function of one interface called on an instance of the other is refused by name. */
-#define BEGIN_FOR(function, allowed, me)                                                                  \
-    BEGIN(function, MODE_ANY);                                                                            \
-    if (inst->model_exchange != (me)) {                                                                   \
-        fmu_error(inst, "%s is a %s function; this instance was instantiated for %s", function,           \
-                  (me) ? "Model Exchange" : "co-simulation", (me) ? "co-simulation" : "Model Exchange");   \
-        return fmi3Error;                                                                                 \
-    }                                                                                                     \
-    if (!fmu_allowed(inst, function, allowed)) return fmi3Error
+#define BEGIN_FOR(function, allowed, me)                                                              \
+    BEGIN(function, MODE_ANY);                                                                        \
+    if (!fmu_interface(inst, function, me) || !fmu_allowed(inst, function, allowed)) return fmi3Error
 
 static fmi3Status status3(FmuStatus s) { return (fmi3Status)s; }
 

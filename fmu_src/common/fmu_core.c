@@ -105,6 +105,13 @@ bool fmu_allowed(const Instance *inst, const char *function, unsigned allowed) {
     return false;
 }
 
+bool fmu_interface(const Instance *inst, const char *function, bool me) {
+    if (inst->model_exchange == me) return true;
+    fmu_error(inst, "%s is a %s function; this instance was instantiated for %s", function,
+              me ? "Model Exchange" : "co-simulation", me ? "co-simulation" : "Model Exchange");
+    return false;
+}
+
 /* ------------------------------------------------------------------ model data (cache) */
 
 FmuCache *cache_alloc(size_t size) {

@@ -200,6 +200,9 @@ FmuStatus fmu_set_debug_logging(Instance *inst, const char *function, bool loggi
 
 /* Returns true when the current mode is in `allowed`; otherwise logs and returns false. */
 bool fmu_allowed(const Instance *inst, const char *function, unsigned allowed);
+/* Returns true when the instance was instantiated for the interface of `function` (Model Exchange
+ * when me); otherwise logs which and returns false. */
+bool fmu_interface(const Instance *inst, const char *function, bool me);
 
 /* --- variable access ---
  * Values cross the API in the host's representation; the adapter supplies a converter

@@ -112,24 +112,29 @@ FmuStatus fmu_me_get_nominals(Instance *inst, const char *function, double nomin
     return FMU_OK;
 }
 
-/* The derivatives at the current time and states; a non-finite one is the model's failure. */
+/* A non-finite derivative or event indicator is the model's failure: logged naming it, and the
+ * instance goes into the error state. */
+static FmuStatus finite_or_failed(Instance *inst, const char *function, const double *values, size_t n,
+                                  const char *const names[], bool derivative) {
+    for (size_t j = 0; j < n; j++) {
+        if (isfinite(values[j])) continue;
+        fmu_error(inst, "%s: %s%s%s is not finite (%g) at t = %g s: %s failed", function, derivative ? "der(" : "event indicator ",
+                  names[j], derivative ? ")" : "", values[j], inst->d.time, MODEL_NAME);
+        set_mode(inst, MODE_ERROR, derivative ? "non-finite derivative" : "non-finite event indicator");
+        return FMU_ERROR;
+    }
+    return FMU_OK;
+}
+
+/* The derivatives at the current time and states. */
 static FmuStatus derivatives_now(Instance *inst, const char *function, double dxdt[]) {
 #if MODEL_N_STATES > 0
     if (model_hooks.continuous_derivatives)
         model_hooks.continuous_derivatives(inst, inst->d.x, dxdt);
     else
         model_hooks.derivatives(inst, inst->d.time, inst->d.x, dxdt);
-    for (int j = 0; j < MODEL_N_STATES; j++) {
-        if (isfinite(dxdt[j])) continue;
-        fmu_error(inst, "%s: der(%s) is not finite (%g) at t = %g s: %s failed", function, model_state_names[j], dxdt[j],
-                  inst->d.time, MODEL_NAME);
-        set_mode(inst, MODE_ERROR, "non-finite derivative");
-        return FMU_ERROR;
-    }
-#else
-    (void)inst; (void)function; (void)dxdt;
 #endif
-    return FMU_OK;
+    return finite_or_failed(inst, function, dxdt, N_X, model_state_names, true);
 }
 
 FmuStatus fmu_me_get_derivatives(Instance *inst, const char *function, double dxdt[], size_t nx) {
@@ -146,17 +151,8 @@ enum { INDICATOR_ALLOC = MODEL_N_EVENT_INDICATORS > 0 ? MODEL_N_EVENT_INDICATORS
 static FmuStatus indicators_now(Instance *inst, const char *function, double z[]) {
 #if MODEL_N_EVENT_INDICATORS > 0
     model_hooks.event_indicators(inst, inst->d.x, z);
-    for (int i = 0; i < MODEL_N_EVENT_INDICATORS; i++) {
-        if (isfinite(z[i])) continue;
-        fmu_error(inst, "%s: event indicator %s is not finite (%g) at t = %g s: %s failed", function,
-                  model_indicator_names[i], z[i], inst->d.time, MODEL_NAME);
-        set_mode(inst, MODE_ERROR, "non-finite event indicator");
-        return FMU_ERROR;
-    }
-#else
-    (void)inst; (void)function; (void)z;
 #endif
-    return FMU_OK;
+    return finite_or_failed(inst, function, z, N_Z, model_indicator_names, false);
 }
 
 FmuStatus fmu_me_get_event_indicators(Instance *inst, const char *function, double z[], size_t nz) {

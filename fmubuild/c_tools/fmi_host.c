@@ -102,7 +102,7 @@ static void note(Inst *inst, int status, const char *message) {
 }
 
 /* FMI 2: the message is a format; ours escape '%' as "%%", which this prints as '%'. */
-void host_logger2(fmi2ComponentEnvironment env, fmi2String name, fmi2Status status, fmi2String category,
+static void logger2(fmi2ComponentEnvironment env, fmi2String name, fmi2Status status, fmi2String category,
                     fmi2String message, ...) {
     (void)name; (void)category;
     char text[4096];
@@ -118,16 +118,20 @@ void host_logger3(fmi3InstanceEnvironment env, fmi3Status status, fmi3String cat
     note((Inst *)env, (int)status, message);
 }
 
-int inst_new(Inst *inst, const FmuLib *lib, const char *name, const char *token, const char *resource,
-             bool logging_on, bool quiet) {
+void inst_prepare(Inst *inst, const FmuLib *lib, bool quiet) {
     memset(inst, 0, sizeof(*inst));
     inst->lib = lib;
     inst->quiet = quiet;
+    inst->cb2.logger = logger2;
+    inst->cb2.allocateMemory = calloc;
+    inst->cb2.freeMemory = free;
+    inst->cb2.componentEnvironment = inst;
+}
+
+int inst_new(Inst *inst, const FmuLib *lib, const char *name, const char *token, const char *resource,
+             bool logging_on, bool quiet) {
+    inst_prepare(inst, lib, quiet);
     if (lib->version == 2) {
-        inst->cb2.logger = host_logger2;
-        inst->cb2.allocateMemory = calloc;
-        inst->cb2.freeMemory = free;
-        inst->cb2.componentEnvironment = inst;
         inst->c = lib->instantiate2(name, fmi2CoSimulation, token, resource, &inst->cb2, fmi2False,
                                     logging_on ? fmi2True : fmi2False);
     } else {

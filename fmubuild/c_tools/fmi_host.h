@@ -129,9 +129,9 @@ int h_debug_logging(Inst *inst, bool on, size_t n, const char *const *categories
 /* A function the FMU does not offer (which: 0..3): must be an error with a message. */
 int h_unsupported(Inst *inst, int which);
 
-/* The loggers every instance gets (the environment is its Inst: they count its messages). */
-void host_logger2(fmi2ComponentEnvironment env, fmi2String name, fmi2Status status, fmi2String category,
-                  fmi2String message, ...);
+/* An Inst before its instantiation: cleared, with the FMI 2 callbacks; FMI 3 instances take
+ * host_logger3 with the Inst as their environment (both count its messages). */
+void inst_prepare(Inst *inst, const FmuLib *lib, bool quiet);
 void host_logger3(fmi3InstanceEnvironment env, fmi3Status status, fmi3String category, fmi3String message);
 
 /* Copy src into dst[size], cut to fit. */

@@ -48,14 +48,8 @@ int me_load(MeLib *me, const FmuLib *lib, char *err, size_t err_size) {
 
 int inst_new_me(Inst *inst, const FmuLib *lib, const MeLib *me, const char *name, const char *token,
                 const char *resource, bool logging_on, bool quiet) {
-    memset(inst, 0, sizeof(*inst));
-    inst->lib = lib;
-    inst->quiet = quiet;
+    inst_prepare(inst, lib, quiet);
     if (lib->version == 2) {
-        inst->cb2.logger = host_logger2;
-        inst->cb2.allocateMemory = calloc;
-        inst->cb2.freeMemory = free;
-        inst->cb2.componentEnvironment = inst;
         inst->c = lib->instantiate2(name, fmi2ModelExchange, token, resource, &inst->cb2, fmi2False,
                                     logging_on ? fmi2True : fmi2False);
     } else {
