@@ -49,7 +49,8 @@ def test_the_abuse_matrix_on_sanitized_fmus_finds_nothing(sanitized, tmp_path):
     # --capture=no: a sanitizer writes to the process's stderr, which pytest would drop for a passing test
     result = subprocess.run([sys.executable, "-m", "pytest", "-q", "--capture=no", "-p", "no:cacheprovider",
                              f"--basetemp={tmp_path}",
-                             "tests/test_fmu_abuse.py", "tests/test_fmu_abuse_me.py", "tests/test_profile_grammar.py"],
+                             "tests/test_fmu_abuse.py", "tests/test_fmu_abuse_states.py", "tests/test_fmu_abuse_me.py",
+                             "tests/test_profile_grammar.py"],
                             cwd=ROOT, env=env, capture_output=True, text=True, timeout=1800)
     output = result.stdout + result.stderr
     found = findings(output)
