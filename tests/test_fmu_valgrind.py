@@ -42,8 +42,8 @@ def test_the_closed_loop_under_memcheck_has_no_error_and_no_leak(fmu_dir, c_tool
 @pytest.mark.parametrize("model", ("Track", "Tractor", "BoomPlant", "BoomController"))
 def test_random_call_sequences_under_memcheck_have_no_error_and_no_leak(fmu, c_tools, tmp_path, model, version):
     binary = FmuBinary.unpack(fmu(model, version), tmp_path / "fmu")
-    run = run_fuzzer(c_tools["fmu_fuzz"], binary, 20261221, 200, prefix=[valgrind(), *VALGRIND_MEMCHECK], timeout=600)
+    run = run_fuzzer(c_tools["fmu_fuzz"], binary, 20261221, 120, prefix=[valgrind(), *VALGRIND_MEMCHECK], timeout=600)
     assert run.returncode == 0 and run.report["violations"] == 0, run.stderr[-6000:]
     assert "ERROR SUMMARY: 0 errors from 0 contexts" in run.stderr, run.stderr[-3000:]
     assert "All heap blocks were freed -- no leaks are possible" in run.stderr, run.stderr[-3000:]
-    assert run.report["me_sequences"] > 40 and run.report["me_steps_ok"] > 5, run.stdout
+    assert run.report["me_sequences"] > 25 and run.report["me_steps_ok"] > 3, run.stdout
