@@ -168,14 +168,15 @@ def test_boom_plant_as_model_exchange_converges_to_co_simulation(fmu, rough_run)
 @pytest.mark.slow
 def test_closed_loop_as_model_exchange_agrees_with_co_simulation(fmu, fmu_dir, rough_run):
     """BoomPlant integrated by CVode and BoomController at its time events (tests/me_host.py)
-    against our master's closed loop at 1 ms on the same mount motion, 2 s: tips within 2 % of their
-    RMS (benchmarks/model_exchange.py runs 20 s)."""
+    against our master's closed loop at 1 ms on the same mount motion (the plant's sub-step 20 us,
+    converged), 2 s: tips within 2 % of their RMS. Over 20 s: 0.5 %, while the default 0.2 ms
+    sub-step is itself 2.9-3.3 % off (README, Model Exchange)."""
     time, signals = rough_run
     stop = 2.0
     mount = {n: signals[n] for n in MOUNT}
     cs = simulate_system(replay_system(boom_suspension(fmu_dir, 2)), stop, 1e-3,
                          inputs={"time": time, **{f"BoomPlant.{n}": v for n, v in mount.items()}},
-                         parameters={"BoomController.enabled": True},
+                         parameters={"BoomController.enabled": True, "BoomPlant.solver_step": 2e-5},
                          outputs=["BoomPlant.tip_left", "BoomPlant.tip_right"], progress=False)
     me = run_closed_loop(fmu("BoomPlant", 2), fmu("BoomController", 2), time, mount, stop)
     assert me.time_events == round(stop / 1e-3)  # one per sample instant
