@@ -15,6 +15,17 @@ static void logger(fmi2ComponentEnvironment env, fmi2String name, fmi2Status sta
     fprintf(stderr, "[%s %d] %s\n", name, (int)status, message);
 }
 
+/* The FMU binary argv[1] once argc is `expected`; NULL (after printing why) otherwise. */
+static void *open_library(int argc, char **argv, int expected, const char *usage) {
+    if (argc != expected) {
+        fprintf(stderr, "usage: %s %s\n", argv[0], usage);
+        return NULL;
+    }
+    void *lib = dlopen(argv[1], RTLD_NOW | RTLD_LOCAL);
+    if (!lib) fprintf(stderr, "%s\n", dlerror());
+    return lib;
+}
+
 #define LOAD(T, name)                                              \
     T name = (T)dlsym(lib, #name);                                 \
     if (!name) { fprintf(stderr, "missing %s\n", #name); return 2; }

@@ -12,12 +12,8 @@
 enum { MAX_STATES = 256 };
 
 int main(int argc, char **argv) {
-    if (argc != 6) {
-        fprintf(stderr, "usage: %s LIBRARY GUID RESOURCE_URI NX N_CALLS\n", argv[0]);
-        return 2;
-    }
-    void *lib = dlopen(argv[1], RTLD_NOW | RTLD_LOCAL);
-    if (!lib) { fprintf(stderr, "%s\n", dlerror()); return 2; }
+    void *lib = open_library(argc, argv, 6, "LIBRARY GUID RESOURCE_URI NX N_CALLS");
+    if (!lib) return 2;
     LOAD(fmi2InstantiateTYPE *, fmi2Instantiate)
     LOAD(fmi2SetupExperimentTYPE *, fmi2SetupExperiment)
     LOAD(fmi2EnterInitializationModeTYPE *, fmi2EnterInitializationMode)

@@ -7,12 +7,8 @@
 #include <stdlib.h>
 
 int main(int argc, char **argv) {
-    if (argc != 7) {
-        fprintf(stderr, "usage: %s LIBRARY GUID RESOURCE_URI STEP_S N_STEPS INPUT_VR\n", argv[0]);
-        return 2;
-    }
-    void *lib = dlopen(argv[1], RTLD_NOW | RTLD_LOCAL);
-    if (!lib) { fprintf(stderr, "%s\n", dlerror()); return 2; }
+    void *lib = open_library(argc, argv, 7, "LIBRARY GUID RESOURCE_URI STEP_S N_STEPS INPUT_VR");
+    if (!lib) return 2;
     LOAD(fmi2InstantiateTYPE *, fmi2Instantiate)
     LOAD(fmi2SetupExperimentTYPE *, fmi2SetupExperiment)
     LOAD(fmi2EnterInitializationModeTYPE *, fmi2EnterInitializationMode)
