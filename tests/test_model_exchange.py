@@ -140,8 +140,8 @@ def test_boom_plant_as_model_exchange_converges_to_co_simulation(fmu, rough_run)
     phases (moving faster than 1 mm/s) the same samples (intersection over union above 0.95;
     measured 0.985, 0.963). So the result converges to co-simulation's although the check valves
     that hold a vented chamber at tank pressure have no event indicator (variables.toml says why):
-    CVode's error control takes that kink. (20 s, benchmarks/model_exchange.py: rods 4.1, 1.5 and
-    0.4 % at rtol 1e-5, 1e-6, 1e-7; the default 0.2 ms sub-step is itself 3-13 % off on the rods.)"""
+    CVode's error control takes that kink. (20 s, benchmarks/model_exchange.py: rods 4.1-5.5, 1.0-1.5
+    and 0.36 % at rtol 1e-5, 1e-6, 1e-7; the default 0.2 ms sub-step is itself 3-13 % off on the rods.)"""
     time, signals = rough_run
     stop = 8.0
     keep = time <= stop + 1e-9
