@@ -32,7 +32,7 @@ from fmubuild.model_description import (build_description, fmi2_model_descriptio
 from fmubuild.platforms import Platform, native_platform, platforms_of_version
 from fmubuild.variables import ModelTable, discover_models, fmu_src_dir, model_header, parse_model_table, table_path
 
-COMMON_FILES = ("fmu_core.c", "fmu_core.h", "fmu_variables.h")
+COMMON_FILES = ("fmu_core.c", "fmu_values.c", "fmu_state.c", "fmu_me.c", "fmu_core.h", "fmu_internal.h", "fmu_variables.h")
 API_FILE = {2: "fmi2_api.c", 3: "fmi3_api.c"}
 FMI_VERSIONS = (2, 3)
 _TOKEN_NAMESPACE = uuid.UUID("6f6d8a52-3c1e-4c0e-9d55-5b1f0c2a9e10")

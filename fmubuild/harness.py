@@ -58,9 +58,11 @@ def compile_tool(name: str, out_dir: str | Path, extra_flags: Sequence[str] = ()
     out = Path(out_dir) / (name + (".exe" if windows else ""))
     out.parent.mkdir(parents=True, exist_ok=True)
     libraries = ["-static-libgcc", "-lm"] if windows else ["-ldl", "-lm"]
+    # the Model Exchange host (the fuzzer's, POSIX only) beside the shared one where it runs
+    hosts = [TOOLS_DIR / "fmi_host.c"] + ([] if windows else [TOOLS_DIR / "fmi_host_me.c"])
     command = [compiler(target), "-std=c99", "-O2", "-Wall", "-Wextra", "-Werror", *target.cflags, *extra_flags,
-               f"-I{TOOLS_DIR}", f"-I{fmi_headers_dir()}", str(TOOLS_DIR / f"{name}.c"),
-               str(TOOLS_DIR / "fmi_host.c"), "-o", str(out), *libraries]
+               f"-I{TOOLS_DIR}", f"-I{fmi_headers_dir()}", str(TOOLS_DIR / f"{name}.c"), *map(str, hosts),
+               "-o", str(out), *libraries]
     result = subprocess.run(command, capture_output=True, text=True)
     if result.returncode != 0:
         raise BuildError(f"compiling {name} failed:\n{' '.join(command)}\n{result.stderr.strip()}")
@@ -105,7 +107,9 @@ class FmuBinary:
     library: Path  # the binary, on this machine
     resource: str  # as the tool sees it: FMI 2 the file URI of resources/, FMI 3 its path with a separator
     variables: Mapping[str, Variable]
-    load_path: str = ""  # the binary as the tool sees it (wine: Z:\...)
+    load_path: str = ""  # the binary as the tool sees it (wine: Z:\\...)
+    n_states: int = 0  # Model Exchange: continuous states and event indicators
+    n_indicators: int = 0
 
     @classmethod
     def unpack(cls, fmu: str | Path, folder: str | Path, runner: Runner | None = None) -> "FmuBinary":
@@ -138,7 +142,8 @@ class FmuBinary:
                 high = high if high is not None else float(max(values))
             variables[v.name] = Variable(v.name, v.valueReference, kind, v.causality, v.variability, count,
                                          v.unit, v.start, low, high, items)
-        return cls(fmu, version, md.guid, library, resource, variables, runner.path(library))
+        return cls(fmu, version, md.guid, library, resource, variables, runner.path(library),
+                   md.numberOfContinuousStates, md.numberOfEventIndicators)
 
     def vr(self, name: str) -> int:
         try:
@@ -292,13 +297,16 @@ def fuzz_variables(binary: FmuBinary) -> str:
 
 
 def run_fuzzer(exe: Path, binary: FmuBinary, seed: int, n: int, first: int = 0, timeout: float | None = None,
-               env: Mapping[str, str] | None = None) -> ToolRun:
-    """Run ``n`` fuzz sequences (``first`` ... ``first + n - 1``) of ``seed`` on one FMU."""
+               env: Mapping[str, str] | None = None, prefix: Sequence[str] = ()) -> ToolRun:
+    """Run ``n`` fuzz sequences (``first`` ... ``first + n - 1``) of ``seed`` on one FMU (under
+    ``prefix``, such as valgrind and its options)."""
     with tempfile.TemporaryDirectory(prefix="fuzz_") as tmp:
         path = Path(tmp) / "variables.txt"
         path.write_text(fuzz_variables(binary))
-        result = subprocess.run([str(exe), str(binary.library), str(binary.version), binary.token, binary.resource,
-                                 str(path), str(seed), str(n), str(first)], capture_output=True, text=True,
+        result = subprocess.run([*prefix, str(exe), str(binary.library), str(binary.version), binary.token,
+                                 binary.resource,
+                                 str(path), str(seed), str(n), str(first), str(binary.n_states),
+                                 str(binary.n_indicators)], capture_output=True, text=True,
                                 timeout=timeout, env=dict(env) if env is not None else None)
     return ToolRun(result.returncode, _kv(result.stdout), result.stdout, result.stderr)
 

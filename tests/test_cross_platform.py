@@ -26,7 +26,8 @@ from fmubuild.platforms import PLATFORMS, compiler_for, native_platform
 from sprayboom.build_command import main as build_main
 from models.platform_runs import closed_loop, relative_differences
 from tests.fmi_raw import SerializedState
-from tests.test_fmu_abuse import AMPLITUDE, BAD_STEPS, MODELS, _crafted
+from tests.test_fmu_abuse import AMPLITUDE, BAD_STEPS, MODELS
+from tests.test_fmu_abuse_states import _crafted
 
 #: the agreement asked of a foreign build (different libm builds may explain the last digits)
 TOLERANCE = 1e-9

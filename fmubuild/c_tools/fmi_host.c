@@ -135,26 +135,30 @@ static void logger2(fmi2ComponentEnvironment env, fmi2String name, fmi2Status st
     note((Inst *)env, (int)status, text);
 }
 
-static void logger3(fmi3InstanceEnvironment env, fmi3Status status, fmi3String category, fmi3String message) {
+void host_logger3(fmi3InstanceEnvironment env, fmi3Status status, fmi3String category, fmi3String message) {
     (void)category;
     note((Inst *)env, (int)status, message);
 }
 
-int inst_new(Inst *inst, const FmuLib *lib, const char *name, const char *token, const char *resource,
-             bool logging_on, bool quiet) {
+void inst_prepare(Inst *inst, const FmuLib *lib, bool quiet) {
     memset(inst, 0, sizeof(*inst));
     inst->lib = lib;
     inst->quiet = quiet;
+    inst->cb2.logger = logger2;
+    inst->cb2.allocateMemory = calloc;
+    inst->cb2.freeMemory = free;
+    inst->cb2.componentEnvironment = inst;
+}
+
+int inst_new(Inst *inst, const FmuLib *lib, const char *name, const char *token, const char *resource,
+             bool logging_on, bool quiet) {
+    inst_prepare(inst, lib, quiet);
     if (lib->version == 2) {
-        inst->cb2.logger = logger2;
-        inst->cb2.allocateMemory = calloc;
-        inst->cb2.freeMemory = free;
-        inst->cb2.componentEnvironment = inst;
         inst->c = lib->instantiate2(name, fmi2CoSimulation, token, resource, &inst->cb2, fmi2False,
                                     logging_on ? fmi2True : fmi2False);
     } else {
         inst->c = lib->instantiate3(name, token, resource, fmi3False, logging_on, fmi3False, fmi3False, NULL, 0, inst,
-                                    logger3, NULL);
+                                    host_logger3, NULL);
     }
     return inst->c ? 0 : -1;
 }

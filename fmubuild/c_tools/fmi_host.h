@@ -129,6 +129,11 @@ int h_debug_logging(Inst *inst, bool on, size_t n, const char *const *categories
 /* A function the FMU does not offer (which: 0..3): must be an error with a message. */
 int h_unsupported(Inst *inst, int which);
 
+/* An Inst before its instantiation: cleared, with the FMI 2 callbacks; FMI 3 instances take
+ * host_logger3 with the Inst as their environment (both count its messages). */
+void inst_prepare(Inst *inst, const FmuLib *lib, bool quiet);
+void host_logger3(fmi3InstanceEnvironment env, fmi3Status status, fmi3String category, fmi3String message);
+
 /* Copy src into dst[size], cut to fit. */
 void copy_text(char *dst, size_t size, const char *src);
 
