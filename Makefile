@@ -26,7 +26,7 @@ define install_missing
 	fi
 endef
 
-$(BIN)/sprayboom: pyproject.toml
+$(BIN)/sprayboom: pyproject.toml LICENSE
 	$(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install --quiet --upgrade pip
 	$(BIN)/python -m pip install --quiet -e '.[test]'

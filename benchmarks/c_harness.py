@@ -9,7 +9,7 @@ from pathlib import Path
 
 import fmpy
 
-from fmubuild.compiler import compiler, fmi_headers_dir
+from sprayboom.fmubuild.compiler import compiler, fmi_headers_dir
 
 HERE = Path(__file__).resolve().parent
 

@@ -29,8 +29,8 @@ import statistics
 import time
 from dataclasses import replace
 
-from cosim.cluster import cluster_client
-from studies.campaign import CampaignSpec, build_campaign_fmus, run_campaign
+from sprayboom.cosim.cluster import cluster_client
+from sprayboom.studies.campaign import CampaignSpec, build_campaign_fmus, run_campaign
 
 
 def spec(samples: int, duration_s: float) -> CampaignSpec:

@@ -37,11 +37,11 @@ from typing import Callable
 
 import numpy as np
 
-from common.tables import markdown_table
-from cosim.master import RunStats, simulate_system
-from cosim.ssp import PARAMETER_SET, read_ssp, write_ssp
-from fmubuild.build import build_all
-from models.suspension import boom_suspension
+from sprayboom.common.tables import markdown_table
+from sprayboom.cosim.master import RunStats, simulate_system
+from sprayboom.cosim.ssp import PARAMETER_SET, read_ssp, write_ssp
+from sprayboom.fmubuild.build import build_all
+from sprayboom.models.suspension import boom_suspension
 
 STEP = 1e-3
 RECORD = ["BoomPlant.tip_left", "BoomPlant.tip_right"]

@@ -25,13 +25,13 @@ import time
 import zipfile
 from pathlib import Path
 
-from common.errors import BuildError
-from common.tables import markdown_table
-from fmubuild.build import build_all
-from fmubuild.foreign import runner_for
-from fmubuild.harness import compile_tool
-from fmubuild.platforms import default_platforms, native_platform
-from models.platform_runs import closed_loop, relative_differences
+from sprayboom.common.errors import BuildError
+from sprayboom.common.tables import markdown_table
+from sprayboom.fmubuild.build import build_all
+from sprayboom.fmubuild.foreign import runner_for
+from sprayboom.fmubuild.harness import compile_tool
+from sprayboom.fmubuild.platforms import default_platforms, native_platform
+from sprayboom.models.platform_runs import closed_loop, relative_differences
 
 MODELS = ("Track", "Tractor", "BoomPlant", "BoomController")
 

@@ -23,10 +23,10 @@ import tempfile
 import time
 from pathlib import Path
 
-from common.tables import markdown_table
-from cosim.parallel import run_parallel
-from fmubuild.build import build_all
-from fmubuild.harness import FmuBinary, compile_tool, harness_config, run_harness, sine_inputs
+from sprayboom.common.tables import markdown_table
+from sprayboom.cosim.parallel import run_parallel
+from sprayboom.fmubuild.build import build_all
+from sprayboom.fmubuild.harness import FmuBinary, compile_tool, harness_config, run_harness, sine_inputs
 
 MODELS = ("Track", "Tractor", "BoomPlant", "BoomController")
 

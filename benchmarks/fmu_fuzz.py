@@ -22,11 +22,11 @@ import tempfile
 import time
 from pathlib import Path
 
-from common.tables import markdown_table
-from cosim.parallel import run_parallel
-from fmubuild.build import build_all
-from fmubuild.compiler import EXTRA_CFLAGS_ENV
-from fmubuild.harness import SANITIZE_FLAGS, FmuBinary, ToolRun, compile_tool, run_fuzzer
+from sprayboom.common.tables import markdown_table
+from sprayboom.cosim.parallel import run_parallel
+from sprayboom.fmubuild.build import build_all
+from sprayboom.fmubuild.compiler import EXTRA_CFLAGS_ENV
+from sprayboom.fmubuild.harness import SANITIZE_FLAGS, FmuBinary, ToolRun, compile_tool, run_fuzzer
 
 MODELS = ("Track", "Tractor", "BoomPlant", "BoomController")
 SANITIZER_FINDING = re.compile(r"runtime error:|ERROR: AddressSanitizer|ERROR: LeakSanitizer")

@@ -14,9 +14,9 @@ import tempfile
 import time
 from pathlib import Path
 
-from identification.identify import IdentificationSettings, identify
-from reporting.identification import summary_table
-from fmubuild.build import build_model
+from sprayboom.identification.identify import IdentificationSettings, identify
+from sprayboom.reporting.identification import summary_table
+from sprayboom.fmubuild.build import build_model
 
 
 def main() -> None:

@@ -22,10 +22,10 @@ import tempfile
 import time
 from pathlib import Path
 
-from common.errors import FMUError, one_line
-from cosim.master import ENGINES, RunStats, simulate_system
-from fmubuild.build import build_all
-from models.suspension import boom_suspension
+from sprayboom.common.errors import FMUError, one_line
+from sprayboom.cosim.master import ENGINES, RunStats, simulate_system
+from sprayboom.fmubuild.build import build_all
+from sprayboom.models.suspension import boom_suspension
 
 STEP = 1e-3
 

@@ -29,10 +29,10 @@ from pathlib import Path
 import fmpy
 import numpy as np
 
-from cosim.master import simulate_system
-from fmubuild.build import build_all
-from models.mount_replay import replay_system
-from models.suspension import boom_suspension
+from sprayboom.cosim.master import simulate_system
+from sprayboom.fmubuild.build import build_all
+from sprayboom.models.mount_replay import replay_system
+from sprayboom.models.suspension import boom_suspension
 
 HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE.parent))  # the test host of the closed loop

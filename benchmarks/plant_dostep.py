@@ -4,7 +4,7 @@
 
 The doStep cost is measured by a small C program (dostep_harness.c) that loads the FMU binary
 directly, so no Python call overhead is counted; target: under 5 microseconds. The 100 s runs
-go through fmpy: plant.simulate_plant (fmpy's FMU2Slave with raw ctypes calls) and
+go through fmpy: sprayboom.plant.simulate.simulate_plant (fmpy's FMU2Slave with raw ctypes calls) and
 fmpy.simulate_fmu (fmpy's own loop), both at a 1 ms communication step.
 """
 
@@ -19,9 +19,9 @@ from pathlib import Path
 import fmpy
 import numpy as np
 
-from fmubuild.build import build_model
-from plant.parameters import default_parameters
-from plant.simulate import simulate_plant
+from sprayboom.fmubuild.build import build_model
+from sprayboom.plant.parameters import default_parameters
+from sprayboom.plant.simulate import simulate_plant
 from c_harness import prepare  # benchmarks/c_harness.py, beside this script
 
 HERE = Path(__file__).resolve().parent
@@ -58,7 +58,7 @@ def main() -> None:
         start = time.perf_counter()
         simulate_plant(fmu2, t, {"u_left": u, "u_right": -u})
         wall = time.perf_counter() - start
-        print(f"100 s run at 1 ms through fmpy (plant.simulate_plant): {wall:.2f} s wall "
+        print(f"100 s run at 1 ms through fmpy (simulate_plant): {wall:.2f} s wall "
               f"({100.0 / wall:.0f}x real time)")
         signal = np.zeros(t.size, dtype=[("time", float), ("u_left", float), ("u_right", float)])
         signal["time"], signal["u_left"], signal["u_right"] = t, u, -u

@@ -1,5 +1,5 @@
 """The system C compiler and the FMI headers, for the two packages that compile C: the FMU build
-(``fmubuild``) and the master's stepping kernel (``cosim.kernel``)."""
+(``fmubuild``) and the master's stepping kernel (``sprayboom.cosim.kernel``)."""
 
 from __future__ import annotations
 

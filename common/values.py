@@ -13,7 +13,7 @@ A value reaches a variable from the command line (``--set Track.speed=2``), from
   ``False `` with a space) is refused rather than guessed.
 * String: any text.
 
-A refusal is an :class:`~common.errors.InputError` that names the variable, the value and the
+A refusal is an :class:`~sprayboom.common.errors.InputError` that names the variable, the value and the
 accepted forms.
 """
 
@@ -24,7 +24,7 @@ import re
 from numbers import Integral, Real
 from typing import Any, Mapping
 
-from common.errors import InputError
+from sprayboom.common.errors import InputError
 
 #: FMI 2 and FMI 3 type names to the four kinds of value this project knows.
 _KINDS = {"Real": "Float64", "Float64": "Float64", "Float32": "Float64",

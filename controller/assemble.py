@@ -11,7 +11,7 @@ mode ``(u_right - u_left)/sqrt2`` (right side forward = positive yaw, DESIGN.md 
 Sign conventions (stated once, used everywhere here):
 
 * ``k_t``, ``k_r`` and the MIMO ``K = V diag(k_t, k_r) U^T`` are in the paper's convention
-  ``u = -K y`` (:mod:`controller.mixed_sensitivity`).
+  ``u = -K y`` (:mod:`sprayboom.controller.mixed_sensitivity`).
 * The FMU computes ``x[k+1] = A x[k] + B y[k]``, ``u[k] = C x[k] + D y[k]`` with
   ``y = [a_left, a_right]`` [m/s^2] and ``u = [u_left, u_right]`` [m]: its (A, B, C, D) realise
   ``-K`` discretised, i.e. the minus sign is folded into C and D.
@@ -36,10 +36,10 @@ import numpy as np
 import scipy.linalg
 import scipy.signal
 
-from common.errors import SynthesisError
-from common.provenance import software_versions
-from fmubuild.design_file import MAX_STATES, DesignFile, FrictionCompensation
-from identification.frf import U_PAPER, VT_PAPER
+from sprayboom.common.errors import SynthesisError
+from sprayboom.common.provenance import software_versions
+from sprayboom.fmubuild.design_file import MAX_STATES, DesignFile, FrictionCompensation
+from sprayboom.identification.frf import U_PAPER, VT_PAPER
 
 __all__ = [
     "U",
@@ -295,7 +295,7 @@ def _poly(sys: ct.LTI) -> dict[str, list[float]]:
 
 
 def channel_provenance(design: Any) -> dict[str, Any]:
-    """JSON-ready summary of a :class:`controller.mixed_sensitivity.ChannelSynthesis`."""
+    """JSON-ready summary of a :class:`sprayboom.controller.mixed_sensitivity.ChannelSynthesis`."""
     m = design.margins
     inf_to_none = (lambda v: None if not math.isfinite(v) else float(v))
     return {
@@ -315,7 +315,7 @@ def channel_provenance(design: Any) -> dict[str, Any]:
 
 def to_design_file(controller: DiscreteController, provenance: Mapping[str, Any] | None = None,
                    compensation: FrictionCompensation | None = None) -> DesignFile:
-    """The design file's content (:mod:`fmubuild.design_file`) for the BoomController FMU, with
+    """The design file's content (:mod:`sprayboom.fmubuild.design_file`) for the BoomController FMU, with
     the friction compensation ``compensation`` (None: none).
 
     The provenance gets ``convention``, ``discretisation``, ``software`` and ``date`` unless

@@ -2,12 +2,12 @@
 
 Per channel (translation, rotation): the identified model P, a washout H in series with the
 accelerometers, the mixed-sensitivity synthesis of
-:func:`controller.mixed_sensitivity.mixed_sensitivity` on H P with the band-stop S weight W, and
-the beta iteration of :func:`controller.robustness.beta_iteration` against the four measured
+:func:`sprayboom.controller.mixed_sensitivity.mixed_sensitivity` on H P with the band-stop S weight W, and
+the beta iteration of :func:`sprayboom.controller.robustness.beta_iteration` against the four measured
 FRF_EV (times H). The channel controllers k = k_d H are assembled into K = V diag(k_t, k_r) U^T
-and discretised by Tustin (:mod:`controller.assemble`) into the design file of the
+and discretised by Tustin (:mod:`sprayboom.controller.assemble`) into the design file of the
 BoomController FMU. :func:`design_controller` returns a :class:`SuspensionController`;
-:mod:`reporting.design` writes its files.
+:mod:`sprayboom.reporting.design` writes its files.
 """
 
 from __future__ import annotations
@@ -18,16 +18,16 @@ from typing import Any, Callable, Mapping
 import control as ct
 import numpy as np
 
-from controller.assemble import (DiscreteController, LoopCheck, channel_provenance, check_loop,
+from sprayboom.controller.assemble import (DiscreteController, LoopCheck, channel_provenance, check_loop,
                                  discretise_controller, plant_mimo, to_design_file)
-from controller.mixed_sensitivity import ChannelSynthesis
-from controller.gates import MarginRule, margin_check
-from controller.robustness import BetaIteration, PaperRule, SpikeRule, beta_iteration, fixed_beta
-from controller.weights import sensitivity_weight, washout_filter
-from cosim.parallel import run_parallel
-from fmubuild.design_file import DesignFile
-from identification.frf import LOW_POWER_FRACTION, informative_lines
-from identification.identify import CHANNELS, Identification, IdentifiedChannel
+from sprayboom.controller.mixed_sensitivity import ChannelSynthesis
+from sprayboom.controller.gates import MarginRule, margin_check
+from sprayboom.controller.robustness import BetaIteration, PaperRule, SpikeRule, beta_iteration, fixed_beta
+from sprayboom.controller.weights import sensitivity_weight, washout_filter
+from sprayboom.cosim.parallel import run_parallel
+from sprayboom.fmubuild.design_file import DesignFile
+from sprayboom.identification.frf import LOW_POWER_FRACTION, informative_lines
+from sprayboom.identification.identify import CHANNELS, Identification, IdentifiedChannel
 
 
 @dataclass(frozen=True)
@@ -54,17 +54,17 @@ class DesignSettings:
         paper's argument, a trend of the median over the excitations and coincident crossings)
         or ``SpikeRule()`` (the former, conservative rule, which also counts one excitation's
         runs and trend).
-    margins : gate (b), :class:`controller.gates.MarginRule` (modulus margin 0.5 on the model and
+    margins : gate (b), :class:`sprayboom.controller.gates.MarginRule` (modulus margin 0.5 on the model and
         the smoothed measurements, |T| <= 0.5 above the highest excited frequency); None: no
         gate (b).
     min_line_power : a line takes part in an excitation's robustness check only where that
         excitation carries at least this fraction of its mean line power (the identification's
-        low-power mask, :data:`identification.frf.LOW_POWER_FRACTION`).
+        low-power mask, :data:`sprayboom.identification.frf.LOW_POWER_FRACTION`).
     t_corner_hz : corner [Hz] of the T weight ``beta ((s + a) / s)^2`` that the plant's double
-        zero at s = 0 needs (:func:`controller.mixed_sensitivity.mixed_sensitivity`); None: a decade below
+        zero at s = 0 needs (:func:`sprayboom.controller.mixed_sensitivity.mixed_sensitivity`); None: a decade below
         the band, where it leaves the scalar beta of the paper alone over the whole band.
     beta : (translation, rotation) to design at these betas instead of iterating (a study of
-        the trade-off, see :mod:`studies.tradeoff`); the robustness check is still run and
+        the trade-off, see :mod:`sprayboom.studies.tradeoff`); the robustness check is still run and
         reported, and it may say crossed. None (default): the beta iteration.
     """
 
@@ -178,7 +178,7 @@ def _channel_task(ident: Identification, settings: DesignSettings, name: str) ->
 def design_controllers(idents: Mapping[str, Identification], settings: DesignSettings = DesignSettings(),
                        client: Any = None, workers: int | None = None) -> dict[str, SuspensionController]:
     """:func:`design_controller` of several identifications, every channel's beta iteration a task
-    of its own on the dask engine (:func:`cosim.parallel.run_parallel`; the same designs)."""
+    of its own on the dask engine (:func:`sprayboom.cosim.parallel.run_parallel`; the same designs)."""
     jobs = [(ident, settings, name) for ident in idents.values() for name in CHANNELS]
     channels = iter(run_parallel(_channel_task, jobs, workers, unit="beta iteration", client=client))
     return {key: assemble_controller(ident, settings, {name: next(channels) for name in CHANNELS})

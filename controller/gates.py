@@ -13,8 +13,8 @@ The maintainers' decision of 2026-12-15 (DESIGN.md), fixed before any result was
   nothing is measured there, so a 200 % model error is assumed (``|Delta| |T| < 1`` with
   ``|Delta| = 2``).
 
-Gate (a) is the paper's robustness check (:mod:`controller.robustness`); gate (c), the nonlinear
-Monte Carlo, runs on the campaign engine (:mod:`studies.acceptance`).
+Gate (a) is the paper's robustness check (:mod:`sprayboom.controller.robustness`); gate (c), the nonlinear
+Monte Carlo, runs on the campaign engine (:mod:`sprayboom.studies.acceptance`).
 """
 
 from __future__ import annotations
@@ -24,9 +24,9 @@ from typing import Any, Mapping
 
 import numpy as np
 
-from controller.linear_systems import freq
-from controller.mixed_sensitivity import ChannelSynthesis
-from identification.frf import running_median
+from sprayboom.controller.linear_systems import freq
+from sprayboom.controller.mixed_sensitivity import ChannelSynthesis
+from sprayboom.identification.frf import running_median
 
 
 @dataclass(frozen=True)

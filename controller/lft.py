@@ -5,7 +5,7 @@ The gamma reported by sb10ad is not trusted (DESIGN.md section 6): every control
 fails the controller is re-synthesised sub-optimally (sb10ad ``job=4``) a few percent above
 sb10ad's estimate, and, because that estimate was seen 3-5 times too low, the optimum is then
 located by a bisection on log(gamma) with ``job=4`` and the check as the oracle.
-:class:`~common.errors.SynthesisError` lists every attempt when nothing passes.
+:class:`~sprayboom.common.errors.SynthesisError` lists every attempt when nothing passes.
 """
 
 from __future__ import annotations
@@ -17,8 +17,8 @@ import control as ct
 import numpy as np
 import slycot
 
-from common.errors import SynthesisError
-from controller.linear_systems import all_stable, max_sv, refined_peak, ss_freqresp
+from sprayboom.common.errors import SynthesisError
+from sprayboom.controller.linear_systems import all_stable, max_sv, refined_peak, ss_freqresp
 
 
 @dataclass(frozen=True)

@@ -13,7 +13,7 @@ import control as ct
 import numpy as np
 import scipy.linalg
 
-from common.errors import SynthesisError
+from sprayboom.common.errors import SynthesisError
 
 
 class PlantStructureError(SynthesisError, ValueError):

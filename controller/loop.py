@@ -8,8 +8,8 @@ from dataclasses import dataclass
 import control as ct
 import numpy as np
 
-from common.errors import SynthesisError
-from controller.linear_systems import (all_stable, freq, frequency_grid, origin_zero_count, pole_scale, refined_peak,
+from sprayboom.common.errors import SynthesisError
+from sprayboom.controller.linear_systems import (all_stable, freq, frequency_grid, origin_zero_count, pole_scale, refined_peak,
                                        siso_polys)
 
 

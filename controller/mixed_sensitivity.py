@@ -24,7 +24,7 @@ Numerical traps handled here (DESIGN.md section 6):
   controller is exact for the exact plant.
 * D12 must have full column rank. For a biproper P it has; for a strictly proper P a small
   weight on ``k S`` (control effort) is added and reported.
-* The gamma of sb10ad is verified (:func:`controller.lft.hinf_lft`). The returned controller
+* The gamma of sb10ad is verified (:func:`sprayboom.controller.lft.hinf_lft`). The returned controller
   sits 1 % above the verified optimum by default (the optimal central controller has a pole
   that runs off to infinity).
 
@@ -39,11 +39,11 @@ from functools import cached_property
 import control as ct
 import numpy as np
 
-from common.errors import SynthesisError
-from controller.lft import SynthesisAttempt, hinf_lft
-from controller.linear_systems import (PlantStructureError, balance, companion_simo, freq, frequency_grid,
+from sprayboom.common.errors import SynthesisError
+from sprayboom.controller.lft import SynthesisAttempt, hinf_lft
+from sprayboom.controller.linear_systems import (PlantStructureError, balance, companion_simo, freq, frequency_grid,
                                        origin_zero_count, pole_scale, refined_peak, siso_polys)
-from controller.loop import Margins, loop_margins, verify
+from sprayboom.controller.loop import Margins, loop_margins, verify
 
 
 @dataclass(frozen=True, eq=False)
@@ -74,7 +74,7 @@ class ChannelSynthesis:
     gamma_opt : float
         Verified optimal level (lowest level whose controller passed the check).
     gamma_sb10ad : float
-        sb10ad's own estimate of the optimum (not trusted; see :func:`controller.lft.hinf_lft`).
+        sb10ad's own estimate of the optimum (not trusted; see :func:`sprayboom.controller.lft.hinf_lft`).
     gamma_verified : float
         ``|| [W S ; beta ((s+a)/s)^m T (; ks K S)] ||_inf`` measured with the exact P on a
         refined grid: the true closed-loop value of the synthesised objective.
@@ -158,7 +158,7 @@ def mixed_sensitivity(P: ct.LTI, W: ct.LTI, beta: float, *, t_corner: float | No
     """Minimise ``|| [W S ; beta T] ||_inf`` for one channel (paper eq. 10).
 
     The generalised plant is :func:`generalized_plant`'s (the module docstring says why it is
-    built so); the synthesis is :func:`controller.lft.hinf_lft`'s, verified; the controller is
+    built so); the synthesis is :func:`sprayboom.controller.lft.hinf_lft`'s, verified; the controller is
     checked again on the exact plant.
 
     Parameters
@@ -166,7 +166,7 @@ def mixed_sensitivity(P: ct.LTI, W: ct.LTI, beta: float, *, t_corner: float | No
     P : control LTI
         Plant [m/s^2 per m] with ``m >= 0`` zeros at s = 0; proper.
     W : control LTI
-        Sensitivity weight (e.g. :func:`controller.weights.sensitivity_weight`); stable, biproper or proper.
+        Sensitivity weight (e.g. :func:`sprayboom.controller.weights.sensitivity_weight`); stable, biproper or proper.
     beta : float
         Scalar T weight, > 0.
     t_corner : float, optional
@@ -182,7 +182,7 @@ def mixed_sensitivity(P: ct.LTI, W: ct.LTI, beta: float, *, t_corner: float | No
         D12 counts as rank deficient when its norm is below ``d12_rtol`` times the peak of
         ``|[W P; beta (s+a)^m Pt]|`` on the grid.
     backoff : float
-        Passed to :func:`controller.lft.hinf_lft`: the controller is computed at ``(1 + backoff)`` times the
+        Passed to :func:`sprayboom.controller.lft.hinf_lft`: the controller is computed at ``(1 + backoff)`` times the
         verified optimum (default 1 %), so that it has no pole running off to infinity.
     gamma_max : float, optional
         Start of sb10ad's bisection; default ``1.5 ||W||_inf`` for a stable P (k = 0 achieves

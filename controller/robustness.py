@@ -43,7 +43,7 @@ Runs and single-excitation trends are computed and reported (:class:`ExcitationS
 conservative verdict beside the default) but do not gate under the paper's rule.
 
 The beta iteration raises beta while the check (and any further gate, such as the margins of
-:mod:`controller.gates`) says no and lowers it while it says yes, as a bisection on log(beta); it
+:mod:`sprayboom.controller.gates`) says no and lowers it while it says yes, as a bisection on log(beta); it
 returns the smallest beta found to pass.
 """
 
@@ -54,10 +54,10 @@ from typing import Any, Callable, Mapping, Sequence
 
 import numpy as np
 
-from common.errors import RobustnessError, SynthesisError
-from common.tables import markdown_table
-from controller.mixed_sensitivity import ChannelSynthesis, mixed_sensitivity
-from identification.frf import running_median
+from sprayboom.common.errors import RobustnessError, SynthesisError
+from sprayboom.common.tables import markdown_table
+from sprayboom.controller.mixed_sensitivity import ChannelSynthesis, mixed_sensitivity
+from sprayboom.identification.frf import running_median
 
 __all__ = [
     "PaperRule",
@@ -505,7 +505,7 @@ class BetaIteration:
         robustness-limited); "fixed" for :func:`fixed_beta` (no iteration: ``check`` may
         say crossed); None otherwise.
     gate : object or None
-        The further gate's outcome for ``synthesis`` (e.g. :class:`controller.gates.MarginCheck`).
+        The further gate's outcome for ``synthesis`` (e.g. :class:`sprayboom.controller.gates.MarginCheck`).
     """
 
     synthesis: ChannelSynthesis
@@ -596,7 +596,7 @@ def beta_iteration(P: Any, W: Any, f_hz: np.ndarray, frfs: Mapping[str, Any] | S
     Parameters
     ----------
     P, W : control LTI
-        Model and sensitivity weight (see :func:`controller.mixed_sensitivity.mixed_sensitivity`).
+        Model and sensitivity weight (see :func:`sprayboom.controller.mixed_sensitivity.mixed_sensitivity`).
     f_hz : np.ndarray
         FRF lines [Hz].
     frfs : mapping or sequence of complex arrays
@@ -605,7 +605,7 @@ def beta_iteration(P: Any, W: Any, f_hz: np.ndarray, frfs: Mapping[str, Any] | S
         First beta.
     rule : PaperRule (default) or SpikeRule (the conservative option)
     gate : callable, optional
-        A further acceptance gate on each synthesis (e.g. the margins of :mod:`controller.gates`);
+        A further acceptance gate on each synthesis (e.g. the margins of :mod:`sprayboom.controller.gates`);
         a beta is acceptable when the check does not cross and the gate passes.
     beta_rtol : float
         Relative resolution of the result (default 2 %).

@@ -9,7 +9,7 @@ from __future__ import annotations
 import control as ct
 import numpy as np
 
-from common.errors import SynthesisError
+from sprayboom.common.errors import SynthesisError
 
 
 def sensitivity_weight(f_low_hz: float, f_high_hz: float, depth: float, peak: float,

@@ -2,7 +2,7 @@
 
 Every piece of work that runs many simulations (campaigns, the parallel identification
 experiments, the validation runs) goes through :func:`map_completed` (or
-:func:`cosim.parallel.run_parallel` for an ordered list): one engine.
+:func:`sprayboom.cosim.parallel.run_parallel` for an ordered list): one engine.
 
 * **Where it runs.** :func:`cluster_client` gives a dask ``Client``: on a ``LocalCluster`` of
   ``workers`` processes with one thread each (FMUs are native code; processes keep them apart
@@ -43,7 +43,7 @@ from typing import TYPE_CHECKING, Any, Callable, Iterable, Iterator, Mapping, Se
 
 from tqdm import tqdm
 
-from common.errors import InputError
+from sprayboom.common.errors import InputError
 
 if TYPE_CHECKING:
     from distributed import Client

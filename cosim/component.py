@@ -3,8 +3,8 @@
 fmpy loads the FMU, instantiates it and handles typed get/set; the stepping hot path goes
 straight to the FMU's C functions with preallocated ctypes arrays (:class:`RealPort`), which is
 several times cheaper than fmpy's Python wrappers. Every failing FMI call raises
-:class:`~common.errors.FMUError` carrying the FMU's own log lines. Values given by users are
-converted by :func:`common.values.parse_value`, one rule for every typed value.
+:class:`~sprayboom.common.errors.FMUError` carrying the FMU's own log lines. Values given by users are
+converted by :func:`sprayboom.common.values.parse_value`, one rule for every typed value.
 """
 
 from __future__ import annotations
@@ -23,9 +23,9 @@ from fmpy.fmi2 import (FMU2Slave, fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFr
                        fmi2CallbackFunctions, fmi2CallbackLoggerTYPE)
 from fmpy.fmi3 import FMU3Slave
 
-from common.errors import FMUError, SystemDescriptionError
-from common.values import parse_value, value_kind
-from cosim.variables import FmuVariable, describe_fmu, is_extracted_fmu
+from sprayboom.common.errors import FMUError, SystemDescriptionError
+from sprayboom.common.values import parse_value, value_kind
+from sprayboom.cosim.variables import FmuVariable, describe_fmu, is_extracted_fmu
 
 STATUS_NAMES = {0: "OK", 1: "Warning", 2: "Discard", 3: "Error", 4: "Fatal", 5: "Pending"}
 
@@ -158,7 +158,7 @@ class Component:
 
     def set_values(self, values: Mapping[str, Any]) -> None:
         """Set variables by name; each value (or text) is converted to the variable's FMI type by
-        :func:`common.values.parse_value`, which refuses what does not fit (InputError)."""
+        :func:`sprayboom.common.values.parse_value`, which refuses what does not fit (InputError)."""
         for name, value in values.items():
             v = self.variable(name)
             where = f"{self.name}.{name}"

@@ -19,8 +19,8 @@ from typing import Any, Mapping
 
 import numpy as np
 
-from common.errors import InputError, SystemDescriptionError
-from cosim.variables import FmuVariable
+from sprayboom.common.errors import InputError, SystemDescriptionError
+from sprayboom.cosim.variables import FmuVariable
 
 
 @dataclass(frozen=True, eq=False)

@@ -19,18 +19,18 @@
 Initialization: all components are instantiated with their parameters, enter initialization
 mode, the connections are propagated twice (so values crossing a loop settle), and all exit
 initialization mode. External inputs (arrays or CSV) are interpolated to the communication
-points as fmpy's ``simulate_fmu`` does (:mod:`cosim.inputs`).
+points as fmpy's ``simulate_fmu`` does (:mod:`sprayboom.cosim.inputs`).
 
 A run has two parts: a *plan* (:func:`plan_run`: where each signal lives in one vector, and the
 list of raw set/step/get calls that one communication step makes, in order, each a
 :class:`StepCall`) and the *loop* (:func:`run_plan`) that makes those calls step after step,
 in chunks of about a quarter of a second, and hands each chunk's rows to a recorder
-(:mod:`cosim.results`: memory, or a CSV file streamed chunk by chunk, so that a run's memory
+(:mod:`sprayboom.cosim.results`: memory, or a CSV file streamed chunk by chunk, so that a run's memory
 does not grow with its length). Two engines make the same calls in the same order with the
 same arithmetic, so their results are equal bit for bit:
 
 ``"c"``
-    the C kernel (:mod:`cosim.kernel`): the step's calls as a table of function pointers, run
+    the C kernel (:mod:`sprayboom.cosim.kernel`): the step's calls as a table of function pointers, run
     without returning to Python within a chunk;
 ``"python"``
     the same calls through ctypes, one at a time;
@@ -56,13 +56,13 @@ from typing import Any, Callable, Mapping, Sequence
 import numpy as np
 from tqdm import tqdm
 
-from common.errors import FMUError, InputError, SystemDescriptionError
-from cosim import kernel
-from cosim.component import Component, RealPort
-from cosim.inputs import InputTable, input_table
-from cosim.results import ArrayRecorder, CsvRecorder, StreamedResult, write_result_csv
-from cosim.system import System, check_system
-from cosim.variables import FmuVariable
+from sprayboom.common.errors import FMUError, InputError, SystemDescriptionError
+from sprayboom.cosim import kernel
+from sprayboom.cosim.component import Component, RealPort
+from sprayboom.cosim.inputs import InputTable, input_table
+from sprayboom.cosim.results import ArrayRecorder, CsvRecorder, StreamedResult, write_result_csv
+from sprayboom.cosim.system import System, check_system
+from sprayboom.cosim.variables import FmuVariable
 
 SCHEMES = ("gauss-seidel", "jacobi")
 ENGINES = ("auto", "c", "python")
@@ -113,7 +113,7 @@ def stepping_order(system: System, variables: Mapping[str, Mapping[str, FmuVaria
 class StepCall:
     """One call of a communication step, made alike by both engines.
 
-    ``kind`` is :data:`cosim.kernel.SET`, ``GATHER``, ``STEP`` or ``GET``; ``action`` is the
+    ``kind`` is :data:`sprayboom.cosim.kernel.SET`, ``GATHER``, ``STEP`` or ``GET``; ``action`` is the
     call for the Python loop; ``values`` the values sent (SET), written (GET) or made (GATHER:
     ``values = signals[index] * factor + offset``).
     """
@@ -354,7 +354,7 @@ class PythonLoop:
 
 
 class KernelLoop:
-    """The steps of a plan made by the C kernel (:mod:`cosim.kernel`), the same calls in the same order.
+    """The steps of a plan made by the C kernel (:mod:`sprayboom.cosim.kernel`), the same calls in the same order.
 
     With ``profile`` the kernel adds the nanoseconds spent in each call to :attr:`profile_ns`
     (one counter per entry of ``plan.calls``; the timer's own cost included, see
@@ -495,7 +495,7 @@ def simulate_system(system: System, stop_time: float | None = None, step_size: f
 
     Parameters
     ----------
-    system : the components and connections (:class:`cosim.system.System`)
+    system : the components and connections (:class:`sprayboom.cosim.system.System`)
     stop_time, step_size : [s]; default the system's own
     start_time : [s]
     scheme : ``"gauss-seidel"`` or ``"jacobi"`` (module docstring)
@@ -521,7 +521,7 @@ def simulate_system(system: System, stop_time: float | None = None, step_size: f
     Returns
     -------
     without ``output``: a structured numpy array with ``time`` and one field per recorded
-    variable; with ``output``: a :class:`~cosim.results.StreamedResult` (path, rows, columns)
+    variable; with ``output``: a :class:`~sprayboom.cosim.results.StreamedResult` (path, rows, columns)
 
     Raises
     ------

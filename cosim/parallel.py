@@ -1,6 +1,6 @@
 """Independent jobs run in parallel, results in the order of the jobs.
 
-The simple form of the dask engine (:mod:`cosim.cluster`) for the identification's experiments
+The simple form of the dask engine (:mod:`sprayboom.cosim.cluster`) for the identification's experiments
 and the validation runs: a local cluster started for the jobs (or a client given), the jobs
 mapped over it, the results returned as a list. FMU runs hold no shared state, so worker
 processes use every core; the results are those of a serial run, bit for bit.
@@ -12,7 +12,7 @@ import os
 from contextlib import nullcontext
 from typing import TYPE_CHECKING, Any, Callable, Sequence, TypeVar
 
-from cosim.cluster import cluster_client, map_completed
+from sprayboom.cosim.cluster import cluster_client, map_completed
 
 if TYPE_CHECKING:
     from distributed import Client

@@ -18,7 +18,7 @@ from typing import Sequence
 
 import numpy as np
 
-from common.errors import InputError
+from sprayboom.common.errors import InputError
 
 
 @dataclass(frozen=True)

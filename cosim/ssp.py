@@ -1,4 +1,4 @@
-"""SSP 1.0 system files: write a :class:`~cosim.system.System` as an ``.ssp`` archive and read one.
+"""SSP 1.0 system files: write a :class:`~sprayboom.cosim.system.System` as an ``.ssp`` archive and read one.
 
 An archive holds ``SystemStructure.ssd`` and the FMUs under ``resources/``. The SSD lists each
 component with its connectors (inputs and outputs, with types and units), its parameter values
@@ -26,10 +26,10 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Mapping
 
-from common.errors import InputError, SystemDescriptionError
-from common.values import parse_value, value_kind
-from cosim.system import ComponentSpec, Connection, System
-from cosim.variables import FmuVariable, describe_fmu
+from sprayboom.common.errors import InputError, SystemDescriptionError
+from sprayboom.common.values import parse_value, value_kind
+from sprayboom.cosim.system import ComponentSpec, Connection, System
+from sprayboom.cosim.variables import FmuVariable, describe_fmu
 
 NS = {
     "ssd": "http://ssp-standard.org/SSP1/SystemStructureDescription",
@@ -233,7 +233,7 @@ def _raw_parameters(root: ET.Element, where: str, units: Mapping[str, _Unit]) ->
 
 def _typed_parameter(raw: _RawParameter, component: str, variables: Mapping[str, FmuVariable],
                      known_units: Mapping[str, _Unit]) -> Any:
-    """A file's parameter value read by :func:`common.values.parse_value` against its variable's
+    """A file's parameter value read by :func:`sprayboom.common.values.parse_value` against its variable's
     type (``<ssv:String value="false">`` for a Boolean is False; a Real 1.5 for an Integer is
     refused), in the variable's unit."""
     where = f"{raw.where}: parameter {component}.{raw.name}"
@@ -296,7 +296,7 @@ def read_ssp(path: str | Path, validate: bool = True, allow_outside: bool = Fals
         folder (``../x.fmu``, absolute paths); refused by default, since loading an FMU runs its
         native code
 
-    Parameter values are typed by their variable (:func:`common.values.parse_value`) and
+    Parameter values are typed by their variable (:func:`sprayboom.common.values.parse_value`) and
     converted from their ``unit`` to the variable's through the unit definitions of the file and
     the FMU; a value that does not fit its variable, or a unit that cannot be converted, is
     refused naming the file and the parameter.

@@ -1,7 +1,7 @@
 """A co-simulation system: components (FMUs with parameter values) and connections.
 
 One :class:`System` is what the master runs and what the SSP writer writes; it is built in
-Python (:func:`boom_suspension`) or read from an SSP file (:func:`cosim.ssp.read_ssp`).
+Python (:func:`boom_suspension`) or read from an SSP file (:func:`sprayboom.cosim.ssp.read_ssp`).
 :func:`check_system` validates it against the FMUs' model descriptions before anything runs,
 with messages naming the culprit.
 """
@@ -12,9 +12,9 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Mapping
 
-from common.errors import SystemDescriptionError
-from common.values import parse_value
-from cosim.variables import FmuVariable, describe_fmu
+from sprayboom.common.errors import SystemDescriptionError
+from sprayboom.common.values import parse_value
+from sprayboom.cosim.variables import FmuVariable, describe_fmu
 
 
 @dataclass(frozen=True)

@@ -14,7 +14,7 @@ from typing import Any
 
 import fmpy
 
-from common.errors import SystemDescriptionError
+from sprayboom.common.errors import SystemDescriptionError
 
 
 @dataclass(frozen=True)

@@ -2,17 +2,16 @@
 
 The builder knows no model by name. A model is a folder ``fmu_src/<Model>/`` with its
 ``variables.toml``, its C files, and what its table's ``[model]`` section declares: resources
-(``resources/``) and a design file (:mod:`fmubuild.design_file`). An FMU built here holds its
-binaries for each platform built (:mod:`fmubuild.platforms`; by default this machine's only, the
+(``resources/``) and a design file (:mod:`sprayboom.fmubuild.design_file`). An FMU built here holds its
+binaries for each platform built (:mod:`sprayboom.fmubuild.platforms`; by default this machine's only, the
 command line adds every platform whose compiler is installed), modelDescription.xml, its complete C sources (``sources/``, flat, with
 ``buildDescription.xml`` for FMI 3) so that any importer can rebuild it, the model's resources,
-an HTML page of its variables and the project's licence (:mod:`fmubuild.legal`).
+an HTML page of its variables and the project's licence (:mod:`sprayboom.fmubuild.legal`).
 """
 
 from __future__ import annotations
 
 import hashlib
-import importlib.metadata
 import os
 import tempfile
 import uuid
@@ -22,27 +21,21 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Mapping, Sequence
 
-from common.errors import BuildError
-from fmubuild.codegen import generate_header, generate_source
-from fmubuild.compiler import compile_objects, link_shared_library
-from fmubuild.design_file import DesignFile, read_design_file
-from fmubuild.legal import LICENSE_IN_FMU, project_license
-from fmubuild.model_description import (build_description, fmi2_model_description, fmi3_model_description,
+from sprayboom.common.errors import BuildError
+from sprayboom.common.provenance import sprayboom_version
+from sprayboom.fmubuild.codegen import generate_header, generate_source
+from sprayboom.fmubuild.compiler import compile_objects, link_shared_library
+from sprayboom.fmubuild.design_file import DesignFile, read_design_file
+from sprayboom.fmubuild.legal import LICENSE_IN_FMU, project_license
+from sprayboom.fmubuild.model_description import (build_description, fmi2_model_description, fmi3_model_description,
                                         variables_html)
-from fmubuild.platforms import Platform, native_platform, platforms_of_version
-from fmubuild.variables import ModelTable, discover_models, fmu_src_dir, model_header, parse_model_table, table_path
+from sprayboom.fmubuild.platforms import Platform, native_platform, platforms_of_version
+from sprayboom.fmubuild.variables import ModelTable, discover_models, fmu_src_dir, model_header, parse_model_table, table_path
 
 COMMON_FILES = ("fmu_core.c", "fmu_values.c", "fmu_state.c", "fmu_me.c", "fmu_core.h", "fmu_internal.h", "fmu_variables.h")
 API_FILE = {2: "fmi2_api.c", 3: "fmi3_api.c"}
 FMI_VERSIONS = (2, 3)
 _TOKEN_NAMESPACE = uuid.UUID("6f6d8a52-3c1e-4c0e-9d55-5b1f0c2a9e10")
-
-
-def package_version() -> str:
-    try:
-        return importlib.metadata.version("sprayboom")
-    except importlib.metadata.PackageNotFoundError:
-        return "0.0.0+source"
 
 
 @dataclass(frozen=True)
@@ -60,7 +53,7 @@ def model_inputs(model: str, design_file: str | Path | None = None) -> ModelInpu
 
     Parameters
     ----------
-    model : a folder name of ``fmu_src/`` (:func:`fmubuild.variables.discover_models`)
+    model : a folder name of ``fmu_src/`` (:func:`sprayboom.fmubuild.variables.discover_models`)
     design_file : for a model whose table declares a design file: another one to use instead of
         its default (e.g. the pipeline's new controller); refused for other models
     """
@@ -122,9 +115,9 @@ def _package(inputs: ModelInputs, fmi_version: int, files: Mapping[str, bytes], 
     sources = {n: d for n, d in files.items() if n != other_api}
     c_files = sorted(n for n in sources if n.endswith(".c"))
     if fmi_version == 2:
-        xml = fmi2_model_description(table, token, c_files, package_version())
+        xml = fmi2_model_description(table, token, c_files, sprayboom_version())
     else:
-        xml = fmi3_model_description(table, token, package_version())
+        xml = fmi3_model_description(table, token, sprayboom_version())
         sources["buildDescription.xml"] = build_description(table, c_files).encode()
     doc = variables_html(table).encode()
     fmu_path.parent.mkdir(parents=True, exist_ok=True)
@@ -157,7 +150,7 @@ def build_model(model: str, out_dir: str | Path, fmi_versions: Sequence[int] = F
     out_dir : folder that receives ``fmi2/`` and ``fmi3/``
     fmi_versions : 2, 3 or both
     design_file : see :func:`model_inputs`
-    platforms : the binaries to build (:func:`fmubuild.platforms.resolve_platforms`); default:
+    platforms : the binaries to build (:func:`sprayboom.fmubuild.platforms.resolve_platforms`); default:
         this machine's only. FMI 2 FMUs leave out those it has no name for (aarch64-linux).
     """
     return build_inputs(model_inputs(model, design_file), out_dir, fmi_versions, platforms)

@@ -2,7 +2,7 @@
 
 The header defines ``ModelVariables`` (one field per FMI variable), the value references, the
 continuous states and event indicators of Model Exchange (their count, indices ``STATE_<name>``
-and first value reference) and the log categories (:mod:`fmubuild.log_categories`); the source
+and first value reference) and the log categories (:mod:`sprayboom.fmubuild.log_categories`); the source
 holds the variable table the shared FMI layer searches, the default values, the states' names
 and nominals, and the category names.
 """
@@ -11,9 +11,9 @@ from __future__ import annotations
 
 import json
 
-from common.values import format_value
-from fmubuild.log_categories import LOG_CATEGORIES, c_macro
-from fmubuild.variables import ModelTable, Variable
+from sprayboom.common.values import format_value
+from sprayboom.fmubuild.log_categories import LOG_CATEGORIES, c_macro
+from sprayboom.fmubuild.variables import ModelTable, Variable
 
 # An Enumeration is stored as int32_t; VT_ENUMERATION tells the FMI layer how it is accessed.
 _C_TYPES = {"Float64": "double", "Int32": "int32_t", "Boolean": "bool", "String": "char", "Enumeration": "int32_t"}

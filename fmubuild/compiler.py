@@ -1,4 +1,4 @@
-"""Compile a model's flat source folder for one platform (:mod:`fmubuild.platforms`): objects
+"""Compile a model's flat source folder for one platform (:mod:`sprayboom.fmubuild.platforms`): objects
 once, then one shared library per FMI version (the shared layer and the model are compiled once
 for both)."""
 
@@ -8,9 +8,9 @@ import subprocess
 from pathlib import Path
 from typing import Sequence
 
-from common.ccompiler import EXTRA_CFLAGS_ENV, extra_flags, fmi_headers_dir
-from common.errors import BuildError
-from fmubuild.platforms import Platform, compiler_for, is_native, native_platform
+from sprayboom.common.ccompiler import EXTRA_CFLAGS_ENV, extra_flags, fmi_headers_dir
+from sprayboom.common.errors import BuildError
+from sprayboom.fmubuild.platforms import Platform, compiler_for, is_native, native_platform
 
 # C99, all warnings as errors, and only the FMI functions exported (the FMI headers mark them:
 # visibility on ELF, dllexport on Windows, where a DLL then exports nothing else).

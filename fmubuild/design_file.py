@@ -32,7 +32,7 @@ from typing import Any, Mapping
 
 import numpy as np
 
-from common.errors import BuildError
+from sprayboom.common.errors import BuildError
 
 FORMAT = "sprayboom-controller-design"
 VERSION = 1
@@ -105,7 +105,7 @@ class DesignFile:
 
 def pass_through_design(Ts: float, compensation: FrictionCompensation | None = None) -> DesignFile:
     """u = y: a controller without dynamics (one zero state) that passes its inputs through, its
-    friction compensation as given; the rig puts it in front of the plant (:mod:`plant.rig`)."""
+    friction compensation as given; the rig puts it in front of the plant (:mod:`sprayboom.plant.rig`)."""
     return DesignFile(float(Ts), np.zeros((1, 1)), np.zeros((1, len(INPUTS))), np.zeros((len(OUTPUTS), 1)),
                       np.eye(len(OUTPUTS), len(INPUTS)), {"summary": "pass-through (u = y) for the rig"},
                       friction_compensation=compensation)

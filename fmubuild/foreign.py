@@ -17,8 +17,8 @@ from pathlib import Path
 from typing import Mapping, Sequence
 from urllib.parse import quote
 
-from common.errors import BuildError
-from fmubuild.platforms import PLATFORMS, Platform, is_native
+from sprayboom.common.errors import BuildError
+from sprayboom.fmubuild.platforms import PLATFORMS, Platform, is_native
 
 #: Debian installs wine64's loader outside the PATH
 WINE_LOADERS = ("wine64", "/usr/lib/wine/wine64", "wine")

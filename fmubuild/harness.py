@@ -3,10 +3,10 @@ system, for valgrind, the 24 h runs and the runs on other platforms), the seeded
 fuzzer, and the part of the abuse matrix that runs where Python cannot load the FMU.
 
 The C sources are in ``fmubuild/c_tools/``; :func:`compile_tool` builds them (optionally with
-sanitizers, or for another platform: :mod:`fmubuild.platforms`), :class:`FmuBinary` reads what
+sanitizers, or for another platform: :mod:`sprayboom.fmubuild.platforms`), :class:`FmuBinary` reads what
 they need from an FMU (binary, token, resources, variables), :func:`harness_config` writes a
 harness configuration, :func:`run_harness`, :func:`run_fuzzer` and :func:`run_abuse` run them
-(under wine or qemu-user through a :class:`fmubuild.foreign.Runner`) and parse their ``key
+(under wine or qemu-user through a :class:`sprayboom.fmubuild.foreign.Runner`) and parse their ``key
 value`` reports.
 """
 
@@ -24,11 +24,11 @@ from typing import Any, Iterable, Mapping, Sequence
 import fmpy
 import numpy as np
 
-from common.errors import BuildError, InputError
-from common.values import parse_value
-from fmubuild.compiler import compiler, fmi_headers_dir
-from fmubuild.foreign import Runner
-from fmubuild.platforms import Platform, native_platform
+from sprayboom.common.errors import BuildError, InputError
+from sprayboom.common.values import parse_value
+from sprayboom.fmubuild.compiler import compiler, fmi_headers_dir
+from sprayboom.fmubuild.foreign import Runner
+from sprayboom.fmubuild.platforms import Platform, native_platform
 
 TOOLS_DIR = Path(__file__).resolve().parent / "c_tools"
 TOOLS = ("fmu_harness", "fmu_fuzz", "fmu_abuse")
@@ -40,7 +40,7 @@ SANITIZE_FLAGS = ("-fsanitize=address,undefined,float-cast-overflow", "-fno-omit
 #: FMI 2 accesses it with the Integer functions, FMI 3 with the Int64 ones (never Int32).
 _KIND = {"Real": "real", "Float64": "real", "Integer": "int", "Int32": "int", "Enumeration": "enum",
          "Boolean": "bool", "String": "string"}
-#: a kind's type name for common.values.parse_value
+#: a kind's type name for sprayboom.common.values.parse_value
 _TYPE_NAME = {"real": "Float64", "int": "Int32", "enum": "Enumeration", "bool": "Boolean", "string": "String"}
 
 
@@ -197,7 +197,7 @@ def harness_config(binaries: Mapping[str, FmuBinary], parameters: Mapping[str, M
     ----------
     binaries : component name -> its unpacked FMU, in stepping order
     parameters : component name -> {variable: value} (Real, Integer, Enumeration (a value or an
-        item's name) or Boolean), checked by :func:`common.values.parse_value`
+        item's name) or Boolean), checked by :func:`sprayboom.common.values.parse_value`
     connections : (source, target) as ``Component.variable`` (Real to Real)
     sines : (``Component.variable``, amplitude, frequency [Hz]) inputs driven by a sine of time
     outputs : ``Component.variable`` Reals reported at the end

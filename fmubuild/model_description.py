@@ -2,8 +2,8 @@
 all generated from one variable table.
 
 Both versions get the same content: units with the display units the variables use
-(:mod:`fmubuild.units`), the Enumeration types of the table (TypeDefinitions), the copyright and
-licence of the project (:mod:`fmubuild.legal`), and per variable its unit and display unit. Every
+(:mod:`sprayboom.fmubuild.units`), the Enumeration types of the table (TypeDefinitions), the copyright and
+licence of the project (:mod:`sprayboom.fmubuild.legal`), and per variable its unit and display unit. Every
 FMU offers Model Exchange beside co-simulation: the table's continuous states, their derivatives
 ``der(<name>)`` and its event indicators are local variables after the others, and the
 ModelStructure lists the derivatives (with the dependencies the table declares) and the initial
@@ -16,13 +16,12 @@ import html
 import xml.etree.ElementTree as ET
 from datetime import datetime, timezone
 
-from common.values import format_value
-from fmubuild.legal import project_license
-from fmubuild.log_categories import LOG_CATEGORIES
-from fmubuild.units import DISPLAY_UNITS, UNITS
-from fmubuild.variables import ContinuousState, ModelTable, Variable
+from sprayboom.common.values import format_value
+from sprayboom.fmubuild.legal import project_license
+from sprayboom.fmubuild.log_categories import LOG_CATEGORIES
+from sprayboom.fmubuild.units import DISPLAY_UNITS, UNITS
+from sprayboom.fmubuild.variables import ContinuousState, ModelTable, Variable
 
-GENERATION_TOOL = "sprayboom build_fmu.py"
 _FMI2_TYPES = {"Float64": "Real", "Int32": "Integer", "Boolean": "Boolean", "String": "String",
                "Enumeration": "Enumeration"}
 
@@ -130,7 +129,7 @@ def _root(version: str, table: ModelTable, token: str, package_version: str, gen
         "author": "sprayboom developers",
         "copyright": legal.copyright,
         "license": legal.attribute,
-        "generationTool": GENERATION_TOOL,
+        "generationTool": f"sprayboom {package_version}",
         "generationDateAndTime": generated.strftime("%Y-%m-%dT%H:%M:%SZ"),
         "variableNamingConvention": "structured",
     }

@@ -19,8 +19,8 @@ import sys
 from dataclasses import dataclass
 from typing import Iterable, Sequence
 
-from common.ccompiler import NO_COMPILER, find_c_compiler
-from common.errors import BuildError
+from sprayboom.common.ccompiler import NO_COMPILER, find_c_compiler
+from sprayboom.common.errors import BuildError
 
 
 @dataclass(frozen=True)

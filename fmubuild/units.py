@@ -1,7 +1,7 @@
 """SI units used by the variable tables, as exponents of the FMI base units, and their display units.
 
 modelDescription.xml declares every unit a variable uses (FMI 2 and 3 UnitDefinitions); a table
-that names a unit not listed here is refused by :mod:`fmubuild.variables`. Unit ``"1"`` marks a
+that names a unit not listed here is refused by :mod:`sprayboom.fmubuild.variables`. Unit ``"1"`` marks a
 dimensionless quantity (all exponents zero).
 
 A variable chooses its display unit in its table (``display_unit = "mm"``); the unit must be one

@@ -4,8 +4,8 @@ A table is the single source of a model's variables: names, causality, type, uni
 limits, description and the source of each default. Its ``[model]`` section also declares what
 the build needs besides the C files: ``resources`` (files of ``fmu_src/<Model>/resources/`` packed
 into the FMU) and ``design_file`` (a controller design file, in ``fmu_src/<Model>/``, that sets
-array sizes and start values; :mod:`fmubuild.design_file`). A variable may name its
-``display_unit`` (one of :data:`fmubuild.units.DISPLAY_UNITS` for its unit). An ``Enumeration``
+array sizes and start values; :mod:`sprayboom.fmubuild.design_file`). A variable may name its
+``display_unit`` (one of :data:`sprayboom.fmubuild.units.DISPLAY_UNITS` for its unit). An ``Enumeration``
 variable lists its ``items`` (``{name, value, description}``, values consecutive integers) and the
 name of its type (``declared_type``); it is stored as an Int32 in C.
 
@@ -30,8 +30,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Mapping
 
-from common.errors import BuildError
-from fmubuild.units import DISPLAY_UNITS, UNITS
+from sprayboom.common.errors import BuildError
+from sprayboom.fmubuild.units import DISPLAY_UNITS, UNITS
 
 _SECTIONS = {"parameters": "parameter", "inputs": "input", "outputs": "output"}
 _TYPES = ("Float64", "Int32", "Boolean", "String", "Enumeration")
@@ -78,7 +78,7 @@ class Variable:
     depends_on: tuple[str, ...] = ()
     dimensions: tuple[int, ...] = ()
     capacity: int = 0  # String buffer size in bytes, including the terminator
-    display_unit: str | None = None  # a name of fmubuild.units.DISPLAY_UNITS[unit]
+    display_unit: str | None = None  # a name of sprayboom.fmubuild.units.DISPLAY_UNITS[unit]
     items: tuple[EnumerationItem, ...] = ()  # Enumeration: the items of its type
     declared_type: str | None = None  # Enumeration: the name of its type
 
@@ -174,14 +174,13 @@ class ModelTable:
 
 
 def fmu_src_dir() -> Path:
-    """The ``fmu_src`` folder: ``$SPRAYBOOM_FMU_SRC`` if set, else the one of the source tree
-    (the project is installed editable)."""
+    """The ``fmu_src`` folder: ``$SPRAYBOOM_FMU_SRC`` if set, else the one beside this package
+    (the source tree's, or the installed package's: the wheel carries it as package data)."""
     override = os.environ.get("SPRAYBOOM_FMU_SRC")
     path = Path(override) if override else Path(__file__).resolve().parents[1] / "fmu_src"
     if not path.is_dir():
-        raise FileNotFoundError(
-            f"{path} not found: fmubuild works from the source tree (pip install -e .)"
-        )
+        where = "$SPRAYBOOM_FMU_SRC" if override else "the installed sprayboom package"
+        raise BuildError(f"{path} not found: {where} has no fmu_src folder (reinstall sprayboom)")
     return path
 
 

@@ -8,7 +8,7 @@ triangles of ``amplitude_m`` at two speeds above the seals' Stribeck velocity, r
 and takes the median lag over the middle half of each ramp, rising and falling apart (the area
 asymmetry makes the two differ about four-fold). The lag's speed-independent part, the straight
 line through the two speeds extrapolated to zero, is the dead band that a dead-band inverse in
-the controller adds to its command (:class:`fmubuild.design_file.FrictionCompensation`).
+the controller adds to its command (:class:`sprayboom.fmubuild.design_file.FrictionCompensation`).
 
 A dead-band inverse is safe only where it does not exceed the dead band it meets: a smaller one
 leaves a smaller dead band (the composite stays in the sector [0, 1]), a larger one overshoots at
@@ -36,9 +36,9 @@ from typing import Any, Mapping, Sequence
 
 import numpy as np
 
-from common.errors import IdentificationError
-from cosim.parallel import run_parallel
-from plant.simulate import simulate_plant
+from sprayboom.common.errors import IdentificationError
+from sprayboom.cosim.parallel import run_parallel
+from sprayboom.plant.simulate import simulate_plant
 
 SIDES = ("left", "right")
 #: Plant parameters the dead band grows with (the seals' Coulomb level and pressure part), falls

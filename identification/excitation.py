@@ -38,8 +38,8 @@ from typing import Literal
 import numpy as np
 from numpy.typing import ArrayLike
 
-from common.checks import check_count, check_positive
-from common.errors import IdentificationError
+from sprayboom.common.checks import check_count, check_positive
+from sprayboom.common.errors import IdentificationError
 
 Kind = Literal["periodic_random", "swept_sine", "random_phase_multisine", "schroeder_multisine"]
 

@@ -37,8 +37,8 @@ from typing import TYPE_CHECKING, Iterable, Sequence
 import numpy as np
 import scipy.optimize
 
-from common.checks import readonly
-from common.errors import IdentificationError
+from sprayboom.common.checks import readonly
+from sprayboom.common.errors import IdentificationError
 
 if TYPE_CHECKING:
     import control

@@ -7,7 +7,7 @@ Conventions
   output records of one experiment must be aligned sample by sample (same time base).
 * Spectra are ``numpy.fft.rfft`` of one period along time, unnormalised
   (``X(k) = sum_n x[n] exp(-2j pi k n / N)``). A *line* ``k`` is an index into that spectrum at
-  ``k * fs_hz / N`` [Hz] (the line convention of :mod:`identification.excitation`).
+  ``k * fs_hz / N`` [Hz] (the line convention of :mod:`sprayboom.identification.excitation`).
 * The FRF estimated this way is that of the sampled system between the sampled input and the
   sampled output (with a zero-order-hold input it includes the hold).
 * Shapes: time records ``(n_samples,)`` or ``(n_samples, n_channels)``; periods
@@ -30,8 +30,8 @@ from typing import Literal, Sequence
 import numpy as np
 from numpy.typing import ArrayLike
 
-from common.checks import check_count, check_positive, readonly
-from common.errors import IdentificationError
+from sprayboom.common.checks import check_count, check_positive, readonly
+from sprayboom.common.errors import IdentificationError
 
 SQRT1_2 = np.sqrt(0.5)
 #: Output rotation of eq. (1): G = U diag(sigma_t, sigma_r) V^T.
@@ -594,7 +594,7 @@ def average_frf(frfs: Sequence[FRF], lines: Literal["intersection", "equal"] = "
     ----------
     frfs : sequence of FRF
         At least 2 FRFs of the same plant with equal ``fs_hz``, ``n_per_period`` and output
-        count (e.g. one per excitation of :func:`identification.excitation.standard_excitations`).
+        count (e.g. one per excitation of :func:`sprayboom.identification.excitation.standard_excitations`).
     lines : {"intersection", "equal"}
         ``"intersection"``: average on the lines every FRF has (the sweep may lack edge lines);
         ``"equal"``: require identical line sets.

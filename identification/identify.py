@@ -1,19 +1,19 @@
 """The identification pipeline (the paper's section 3) run on the plant FMU as on the lab rig.
 
-1. Four periodic excitations (:func:`identification.excitation.standard_excitations`): a periodic
+1. Four periodic excitations (:func:`sprayboom.identification.excitation.standard_excitations`): a periodic
    random sequence, a periodic swept sine, a random-phase and a Schroeder multisine.
 2. Each in common mode (translation) and differential mode (rotation) on the plant with the
-   mount at rest (:mod:`plant.rig`); transient periods are dropped by the steady-state test of
-   :func:`identification.frf.measure_frf`, 15 steady periods are kept.
+   mount at rest (:mod:`sprayboom.plant.rig`); transient periods are dropped by the steady-state test of
+   :func:`sprayboom.identification.frf.measure_frf`, 15 steady periods are kept.
 3. Per excitation and channel FRF_EV = mean Y / mean X (modal signals v = V^T u, sigma = U^T a);
    FRF_EVa = their mean, the spread between them the measure of nonlinear distortion.
 4. The full 2x2 FRF of each excitation from its common and differential experiments, and the
    decoupling U^T G V with its off-diagonal ratio.
-5. A rational fit per channel (:func:`identification.fit.fit_rational`: Levy, Sanathanan-Koerner,
+5. A rational fit per channel (:func:`sprayboom.identification.fit.fit_rational`: Levy, Sanathanan-Koerner,
    Levenberg-Marquardt), 5th order for translation and 4th for rotation, and an order table.
 
 The pipeline sees only the FMU's inputs and outputs. It returns data (:class:`Identification`);
-:mod:`reporting.identification` writes its files.
+:mod:`sprayboom.reporting.identification` writes its files.
 """
 
 from __future__ import annotations
@@ -25,18 +25,18 @@ from typing import Any, Mapping, Sequence
 
 import numpy as np
 
-from common.errors import IdentificationError
-from identification.excitation import Excitation, standard_excitations
-from identification.fit import OrderRow, RationalFit, UnstableFitError, choose_order, order_table
-from identification.frf import (FRF, LOW_POWER_FRACTION, AveragedFRF, Decoupled, average_frf, common_lines,
+from sprayboom.common.errors import IdentificationError
+from sprayboom.identification.excitation import Excitation, standard_excitations
+from sprayboom.identification.fit import OrderRow, RationalFit, UnstableFitError, choose_order, order_table
+from sprayboom.identification.frf import (FRF, LOW_POWER_FRACTION, AveragedFRF, Decoupled, average_frf, common_lines,
                                 coupling_summary, decouple, distortion_summary, measure_frf, measure_frf_matrix,
                                 running_median, to_modal)
-from plant.parameters import check_parameters, default_parameters
-from cosim.variables import describe_fmu
-from fmubuild.build import build_model
-from fmubuild.design_file import FrictionCompensation, pass_through_design, write_design_file
-from identification.deadband import DeadBand, RobustDeadBand, identify_deadband, robust_deadband
-from plant.rig import Experiment, run_experiments
+from sprayboom.plant.parameters import check_parameters, default_parameters
+from sprayboom.cosim.variables import describe_fmu
+from sprayboom.fmubuild.build import build_model
+from sprayboom.fmubuild.design_file import FrictionCompensation, pass_through_design, write_design_file
+from sprayboom.identification.deadband import DeadBand, RobustDeadBand, identify_deadband, robust_deadband
+from sprayboom.plant.rig import Experiment, run_experiments
 
 CHANNELS = ("translation", "rotation")
 
@@ -60,11 +60,11 @@ class IdentificationSettings:
         fraction of its RMS (stick-slip keeps periods from repeating exactly).
     min_line_power : FRF_EVa pools, on each line, the FRF_EV of the excitations that carry at
         least this fraction of their mean line power there (the low-power mask of the robustness
-        check, :data:`identification.frf.LOW_POWER_FRACTION`): a periodic random sequence's
+        check, :data:`sprayboom.identification.frf.LOW_POWER_FRACTION`): a periodic random sequence's
         weakest lines are mostly distortion from its other lines and would pull the mean.
     order_selection : "mdl" (default): the order with the smallest MDL
-        (:func:`identification.fit.mdl`) among the stable, non-degenerate fits of orders 2-8
-        (:func:`identification.fit.choose_order`); "paper": the paper's orders ``fit_orders``.
+        (:func:`sprayboom.identification.fit.mdl`) among the stable, non-degenerate fits of orders 2-8
+        (:func:`sprayboom.identification.fit.choose_order`); "paper": the paper's orders ``fit_orders``.
     fit_orders : (translation, rotation), the paper's 5 and 4 (reported beside the chosen ones).
     fit_band_hz : band of the fit [Hz] (default: the excited band).
     weighting : "uncertainty" (default): each line weighted by the inverse standard deviation of
@@ -212,7 +212,7 @@ def identify(fmu_path: str | Path, settings: IdentificationSettings = Identifica
     parameters : plant parameter overrides (the "rig" the pipeline is run on)
     progress : progress bar of the experiments (None: only on a terminal)
     compensator : a pass-through BoomController FMU with the friction compensation on, in front
-        of the plant (:mod:`plant.rig`); None: the plant alone. :func:`identify_compensated`
+        of the plant (:mod:`sprayboom.plant.rig`); None: the plant alone. :func:`identify_compensated`
         makes one.
     deadband : the dead band that ``compensator`` inverts, recorded with the result
     client : a dask Client to run the experiments on (default: a local cluster of
@@ -255,12 +255,12 @@ def identify_compensated(fmu_path: str | Path, work_dir: str | Path,
                          parameters: Mapping[str, Any] | None = None, progress: bool | None = False,
                          client: Any = None, box: Mapping[str, Sequence[float]] | None = None) -> Identification:
     """The identification of a controller with friction compensation: the dead band from ramps on
-    the rig (:func:`identification.deadband.identify_deadband`), then the experiments through a
+    the rig (:func:`sprayboom.identification.deadband.identify_deadband`), then the experiments through a
     pass-through BoomController FMU (built in ``work_dir``) that inverts it, so that the model is
     that of the compensated actuator.
 
     ``box``: plant parameter ranges the compensation must be safe over; it then inverts the
-    smallest dead band of the box (:func:`identification.deadband.robust_deadband`) rather than
+    smallest dead band of the box (:func:`sprayboom.identification.deadband.robust_deadband`) rather than
     the one measured at the plant's parameters."""
     start = time.perf_counter()
     parameters = check_parameters(parameters or {})

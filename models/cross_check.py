@@ -37,14 +37,15 @@ from typing import Sequence
 
 import numpy as np
 
-from common.errors import InputError
-from cosim.inputs import read_input_csv
-from cosim.master import simulate_system
-from cosim.results import write_result_csv
-from cosim.system import ComponentSpec, System
-from cosim.variables import describe_fmu
-from fmubuild.build import build_all, package_version
-from models.suspension import COMPONENTS, CONNECTIONS, boom_suspension
+from sprayboom.common.errors import InputError
+from sprayboom.common.provenance import sprayboom_version
+from sprayboom.cosim.inputs import read_input_csv
+from sprayboom.cosim.master import simulate_system
+from sprayboom.cosim.results import write_result_csv
+from sprayboom.cosim.system import ComponentSpec, System
+from sprayboom.cosim.variables import describe_fmu
+from sprayboom.fmubuild.build import build_all
+from sprayboom.models.suspension import COMPONENTS, CONNECTIONS, boom_suspension
 
 TOOL_NAME = "sprayboom"
 PLATFORM = "linux64"
@@ -91,7 +92,7 @@ class ExportedModel:
 
 def model_folder(out_dir: str | Path, model: str, fmi_version: int) -> Path:
     """``out_dir/fmus/<v>.0/cs/linux64/sprayboom/<package version>/<model>``."""
-    return (Path(out_dir) / "fmus" / f"{fmi_version}.0" / "cs" / PLATFORM / TOOL_NAME / package_version()
+    return (Path(out_dir) / "fmus" / f"{fmi_version}.0" / "cs" / PLATFORM / TOOL_NAME / sprayboom_version()
             / model)
 
 
@@ -131,7 +132,7 @@ def _readme(model: str, fmi_version: int, fmu: Path, input_names: Sequence[str],
     return textwrap.dedent(f"""\
         # {model} (FMI {fmi_version}.0, co-simulation, linux64)
 
-        Exported by {TOOL_NAME} {package_version()}: {md.description}
+        Exported by {TOOL_NAME} {sprayboom_version()}: {md.description}
 
         {inputs}
 

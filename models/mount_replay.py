@@ -38,11 +38,11 @@ from typing import Any
 import numpy as np
 from scipy.signal import butter, filtfilt
 
-from common.errors import InputError
-from cosim.inputs import read_input_csv
-from cosim.master import simulate_system
-from cosim.system import System
-from models.suspension import MOUNT
+from sprayboom.common.errors import InputError
+from sprayboom.cosim.inputs import read_input_csv
+from sprayboom.cosim.master import simulate_system
+from sprayboom.cosim.system import System
+from sprayboom.models.suspension import MOUNT
 
 PLANT = "BoomPlant"
 REQUIRED = ("x_mount", "psi_mount")
@@ -189,11 +189,11 @@ def replay(system: System, mount_motion: str | Path | MountMotion, stop_time: fl
     stop_time : [s]; default the recording's last time (to a whole number of steps). The run
         starts at the recording's first time.
     step_size : [s]; default the system's
-    options : passed on to :func:`cosim.master.simulate_system` (outputs, scheme, output, ...)
+    options : passed on to :func:`sprayboom.cosim.master.simulate_system` (outputs, scheme, output, ...)
 
     Returns
     -------
-    what :func:`cosim.master.simulate_system` returns
+    what :func:`sprayboom.cosim.master.simulate_system` returns
     """
     motion = mount_motion if isinstance(mount_motion, MountMotion) else read_mount_motion(mount_motion)
     variant = replay_system(system, component)

@@ -1,5 +1,5 @@
 """The four-FMU closed loop run by the C harness (fmubuild/c_tools/fmu_harness.c) on another
-platform's binaries, natively or under an emulator (:mod:`fmubuild.foreign`), and compared with
+platform's binaries, natively or under an emulator (:mod:`sprayboom.fmubuild.foreign`), and compared with
 the run of this machine's binaries: the check that the Windows and aarch64 builds compute what the
 Linux one does (tests/test_cross_platform.py, benchmarks/cross_platform.py).
 """
@@ -10,10 +10,10 @@ from pathlib import Path
 
 import numpy as np
 
-from common.errors import BuildError
-from fmubuild.foreign import Runner
-from fmubuild.harness import FmuBinary, harness_config, run_harness, samples
-from models.suspension import boom_suspension
+from sprayboom.common.errors import BuildError
+from sprayboom.fmubuild.foreign import Runner
+from sprayboom.fmubuild.harness import FmuBinary, harness_config, run_harness, samples
+from sprayboom.models.suspension import boom_suspension
 
 #: what the runs record: a signal of each FMU, the plant's from its three subsystems
 OUTPUTS = ("BoomPlant.tip_left", "BoomPlant.tip_right", "BoomPlant.a_left", "BoomPlant.rod_right",
@@ -29,7 +29,7 @@ def closed_loop(fmu_dir: str | Path, fmi_version: int, harness: Path, work_dir: 
 
     Parameters
     ----------
-    harness : fmu_harness built for ``runner``'s platform (:func:`fmubuild.harness.compile_tool`)
+    harness : fmu_harness built for ``runner``'s platform (:func:`sprayboom.fmubuild.harness.compile_tool`)
     work_dir : where the FMUs are unpacked
     runner : the platform and how to run its programs; default this machine's
     record_every : steps between the recorded samples

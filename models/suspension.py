@@ -9,9 +9,9 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any, Mapping, Sequence
 
-from cosim.ssp import write_ssp
-from cosim.system import ComponentSpec, Connection, System
-from models.tracks import BUILTIN_TRACKS
+from sprayboom.cosim.ssp import write_ssp
+from sprayboom.cosim.system import ComponentSpec, Connection, System
+from sprayboom.models.tracks import BUILTIN_TRACKS
 
 WHEELS = ("z_fl", "z_fr", "z_rl", "z_rr")
 MOUNT = ("x_mount", "v_mount", "psi_mount", "r_mount")

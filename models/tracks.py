@@ -139,8 +139,8 @@ from typing import Literal
 import numpy as np
 from scipy import signal, special
 
-from common.checks import readonly
-from common.errors import ModelError
+from sprayboom.common.checks import readonly
+from sprayboom.common.errors import ModelError
 
 __all__ = [
     "BUILTIN_TRACKS",
@@ -806,7 +806,7 @@ def write_builtin_resources(folder: str | Path) -> list[Path]:
     return paths
 
 
-if __name__ == "__main__":  # python -m models.tracks: regenerate the Track FMU's resources
+if __name__ == "__main__":  # python -m sprayboom.models.tracks: regenerate the Track FMU's resources
     import sys
 
     for written in write_builtin_resources(Path(__file__).resolve().parents[1] / "fmu_src" / "Track" / "resources"):

@@ -14,7 +14,7 @@ from typing import Any, Mapping
 
 import numpy as np
 
-from fmubuild.variables import load_model_table
+from sprayboom.fmubuild.variables import load_model_table
 
 DOFS = ("bounce", "pitch", "roll", "fore-aft", "yaw")
 

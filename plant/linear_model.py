@@ -26,9 +26,9 @@ from typing import Any, Mapping
 
 import numpy as np
 
-from common.errors import ModelError
-from plant.arm_modes import eigenvalue, first_moment, mode_shape, second_moment
-from plant.parameters import check_parameters, default_parameters
+from sprayboom.common.errors import ModelError
+from sprayboom.plant.arm_modes import eigenvalue, first_moment, mode_shape, second_moment
+from sprayboom.plant.parameters import check_parameters, default_parameters
 
 DOFS = ("x_frame", "psi_frame", "q1_left", "q2_left", "q1_right", "q2_right")
 STATES = (*DOFS, *(f"d{d}" for d in DOFS),

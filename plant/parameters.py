@@ -18,8 +18,8 @@ from typing import Any, Mapping
 
 import tomli_w
 
-from common.errors import ModelError
-from fmubuild.variables import ModelTable, Variable, load_model_table
+from sprayboom.common.errors import ModelError
+from sprayboom.fmubuild.variables import ModelTable, Variable, load_model_table
 
 MODEL = "BoomPlant"
 

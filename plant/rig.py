@@ -20,12 +20,12 @@ from typing import Any, Mapping, Sequence
 
 import numpy as np
 
-from common.errors import InputError
-from cosim.master import simulate_system
-from cosim.parallel import run_parallel
-from cosim.system import ComponentSpec, Connection, System
-from plant.parameters import check_parameters
-from plant.simulate import simulate_plant
+from sprayboom.common.errors import InputError
+from sprayboom.cosim.master import simulate_system
+from sprayboom.cosim.parallel import run_parallel
+from sprayboom.cosim.system import ComponentSpec, Connection, System
+from sprayboom.plant.parameters import check_parameters
+from sprayboom.plant.simulate import simulate_plant
 
 # setpoint direction per mode: (u_left, u_right) = excitation * direction
 MODES = {"common": (1.0, 1.0), "differential": (-1.0, 1.0)}

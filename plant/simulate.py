@@ -7,11 +7,11 @@ from typing import Any, Mapping, Sequence
 
 import numpy as np
 
-from common.errors import InputError
-from cosim.master import simulate_system
-from cosim.system import ComponentSpec, System
-from cosim.variables import describe_fmu
-from plant.parameters import check_parameters
+from sprayboom.common.errors import InputError
+from sprayboom.cosim.master import simulate_system
+from sprayboom.cosim.system import ComponentSpec, System
+from sprayboom.cosim.variables import describe_fmu
+from sprayboom.plant.parameters import check_parameters
 
 PLANT = "BoomPlant"
 
@@ -37,7 +37,7 @@ def simulate_plant(fmu_path: str | Path, time: Sequence[float], inputs: Mapping[
     time : communication points [s], uniformly spaced; the first is the start time
     inputs : input name -> values at the communication points (held until the next point);
         inputs not given stay at 0
-    parameters : parameter overrides (validated by :func:`plant.parameters.check_parameters`)
+    parameters : parameter overrides (validated by :func:`sprayboom.plant.parameters.check_parameters`)
     outputs : outputs to record (default: all outputs of the FMU)
 
     Returns

@@ -6,12 +6,12 @@ import os
 from pathlib import Path
 from typing import Any
 
-from common.tables import markdown_table
-from controller.design import CHANNELS
-from reporting.campaign import write_campaign
-from reporting.files import write_text
-from reporting.stability import calibration_lines, criterion_text
-from studies.acceptance import Acceptance, calibration_summary, quantile_summary
+from sprayboom.common.tables import markdown_table
+from sprayboom.controller.design import CHANNELS
+from sprayboom.reporting.campaign import write_campaign
+from sprayboom.reporting.files import write_text
+from sprayboom.reporting.stability import calibration_lines, criterion_text
+from sprayboom.studies.acceptance import Acceptance, calibration_summary, quantile_summary
 
 GATE_NAMES = {"a": "(a) robustness check", "b": "(b) margins", "c": "(c) Monte Carlo",
               "c (failed)": "(c) Monte Carlo, not passed", "beta_min": "none (beta_min reached)",

@@ -1,4 +1,4 @@
-"""Reports of a campaign (:mod:`studies.campaign`): its table as CSV and Parquet, a summary in
+"""Reports of a campaign (:mod:`sprayboom.studies.campaign`): its table as CSV and Parquet, a summary in
 Markdown and a figure of the reduction."""
 
 from __future__ import annotations
@@ -10,10 +10,10 @@ from typing import Any
 import numpy as np
 from matplotlib.figure import Figure
 
-from common.tables import markdown_table
-from reporting.stability import criterion_text
-from reporting.files import new_figure, save_figure, write_text
-from studies.campaign import CSV_NAME, SPEED, CampaignTable, write_rows_csv
+from sprayboom.common.tables import markdown_table
+from sprayboom.reporting.stability import criterion_text
+from sprayboom.reporting.files import new_figure, save_figure, write_text
+from sprayboom.studies.campaign import CSV_NAME, SPEED, CampaignTable, write_rows_csv
 
 PARQUET_NAME = "campaign.parquet"
 MARKDOWN_NAME = "campaign.md"

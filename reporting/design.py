@@ -9,10 +9,10 @@ from typing import Any
 import numpy as np
 from matplotlib.figure import Figure
 
-from common.tables import markdown_table
-from controller.design import CHANNELS, SuspensionController
-from controller.robustness import RobustnessCheck, iteration_table_markdown
-from reporting.files import new_figure, save_figure, write_text
+from sprayboom.common.tables import markdown_table
+from sprayboom.controller.design import CHANNELS, SuspensionController
+from sprayboom.controller.robustness import RobustnessCheck, iteration_table_markdown
+from sprayboom.reporting.files import new_figure, save_figure, write_text
 
 
 def design_table(design: SuspensionController) -> str:

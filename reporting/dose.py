@@ -10,9 +10,9 @@ from typing import Any, Sequence
 from matplotlib.colors import TwoSlopeNorm
 from matplotlib.figure import Figure
 
-from common.tables import markdown_table
-from reporting.files import new_figure, save_figure, write_json
-from studies.dose import DoseAnalysis, DoseComparison, DoseMetrics
+from sprayboom.common.tables import markdown_table
+from sprayboom.reporting.files import new_figure, save_figure, write_json
+from sprayboom.studies.dose import DoseAnalysis, DoseComparison, DoseMetrics
 
 #: The metrics' keys in dose.json (fractions, not percent).
 HEADLINE = ("cv_longitudinal", "cv_overall", "min_ratio", "max_ratio", "within_10", "within_20")

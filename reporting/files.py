@@ -16,7 +16,7 @@ import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
-from common.errors import InputError
+from sprayboom.common.errors import InputError
 
 
 def _json_value(obj: Any) -> Any:

@@ -4,9 +4,9 @@ from __future__ import annotations
 
 from typing import Sequence
 
-from common.tables import markdown_table
-from studies.calibration import ControlResult
-from studies.stability import RULE, StabilityRule
+from sprayboom.common.tables import markdown_table
+from sprayboom.studies.calibration import ControlResult
+from sprayboom.studies.stability import RULE, StabilityRule
 
 
 def judged_on_text(duration_s: float, rule: StabilityRule = RULE) -> str:
@@ -20,7 +20,7 @@ def judged_on_text(duration_s: float, rule: StabilityRule = RULE) -> str:
 
 def criterion_text(duration_s: float | None = None, rule: StabilityRule = RULE) -> str:
     """The criterion in one paragraph; with ``duration_s``, what a run of that length is judged on."""
-    return (f"Stability (studies.stability, the decision of 2026-12-21): the controller-on run beside the "
+    return (f"Stability (sprayboom.studies.stability, the decision of 2026-12-21): the controller-on run beside the "
             f"controller-off run of the same sample, in consecutive {rule.window_s:g} s windows after "
             f"{rule.settle_s:g} s of settling, each tip's RMS about the window's mean. Unstable if (a) a signal is "
             f"not finite, a tip goes beyond {rule.tip_limit_m:g} m or a rod enters its end-stop zone; (b) in some "

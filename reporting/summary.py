@@ -5,19 +5,19 @@ from __future__ import annotations
 from dataclasses import asdict
 from typing import Any, Mapping
 
-from common.tables import markdown_table
-from controller.design import DesignSettings
-from identification.identify import CHANNELS, IdentificationSettings
-from reporting.acceptance import acceptance_document, gates_table, monte_carlo_table, unstable_lines
-from reporting.design import design_summary
-from reporting.dose import comparison_document, comparison_table as dose_table
-from reporting.identification import summary_table
-from reporting.stability import calibration_lines, criterion_text, judged_on_text
-from reporting.validation import comparison_table
-from studies.acceptance import MonteCarloSettings
-from studies.design_variant import DesignVariant
-from studies.isolation import IsolationBound
-from studies.stability import SETTLE_S
+from sprayboom.common.tables import markdown_table
+from sprayboom.controller.design import DesignSettings
+from sprayboom.identification.identify import CHANNELS, IdentificationSettings
+from sprayboom.reporting.acceptance import acceptance_document, gates_table, monte_carlo_table, unstable_lines
+from sprayboom.reporting.design import design_summary
+from sprayboom.reporting.dose import comparison_document, comparison_table as dose_table
+from sprayboom.reporting.identification import summary_table
+from sprayboom.reporting.stability import calibration_lines, criterion_text, judged_on_text
+from sprayboom.reporting.validation import comparison_table
+from sprayboom.studies.acceptance import MonteCarloSettings
+from sprayboom.studies.design_variant import DesignVariant
+from sprayboom.studies.isolation import IsolationBound
+from sprayboom.studies.stability import SETTLE_S
 
 PAPER_REDUCTION = 3.0  # "almost 3", the paper's section 5
 #: The gate-(c) issue's targets for the shipped design (fixed with its decision): rough-track

@@ -9,13 +9,13 @@ from typing import Sequence
 import numpy as np
 from matplotlib.figure import Figure
 
-from common.tables import markdown_table
-from reporting.files import new_figure, save_figure, write_json, write_text
-from studies.tradeoff import TradeoffRow
+from sprayboom.common.tables import markdown_table
+from sprayboom.reporting.files import new_figure, save_figure, write_json, write_text
+from sprayboom.studies.tradeoff import TradeoffRow
 
 
 def tradeoff_table(rows: Sequence[TradeoffRow], duration_s: float, variants: bool) -> str:
-    """Markdown table of :func:`studies.tradeoff.beta_tradeoff`."""
+    """Markdown table of :func:`sprayboom.studies.tradeoff.beta_tradeoff`."""
     body = [(r.label, f"{r.beta[0]:.3g} / {r.beta[1]:.3g}", f"{r.verdict[0]} / {r.verdict[1]}",
              f"{r.max_trend[0]:.2f} / {r.max_trend[1]:.2f}", r.controller_states,
              f"{r.reduction[0]:.2f} / {r.reduction[1]:.2f}", f"{r.reduction_both_tips:.2f}",
@@ -25,7 +25,7 @@ def tradeoff_table(rows: Sequence[TradeoffRow], duration_s: float, variants: boo
                             "both tips", "min over variants", "stable on all runs", "rod max [mm]"), body,
                            "llllrlrrlr")
     return (f"Rough track, {duration_s:g} s per run; reduction = tip RMS off / on (about the mean). "
-            "Check: the paper's robustness check with the spike rule of controller.robustness.SpikeRule "
+            "Check: the paper's robustness check with the spike rule of sprayboom.controller.robustness.SpikeRule "
             "(translation / rotation); trend = largest running median of |Delta_M| |T|.\n\n" + table)
 
 

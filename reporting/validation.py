@@ -8,10 +8,10 @@ from typing import Sequence
 import numpy as np
 from matplotlib.figure import Figure
 
-from common.tables import markdown_table
-from reporting.files import new_figure
-from studies.stability import SETTLE_S
-from studies.validation import Comparison
+from sprayboom.common.tables import markdown_table
+from sprayboom.reporting.files import new_figure
+from sprayboom.studies.stability import SETTLE_S
+from sprayboom.studies.validation import Comparison
 
 
 def comparison_table(comparisons: Sequence[Comparison]) -> str:

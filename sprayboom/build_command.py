@@ -10,12 +10,12 @@ import sys
 import time
 from pathlib import Path
 
-from common.errors import InputError, SprayboomError, one_line
-from fmubuild.build import FMI_VERSIONS, build_inputs, design_file_models, model_inputs
-from fmubuild.model_description import variables_markdown
-from fmubuild.platforms import FMI2_MISSING, PLATFORMS, resolve_platforms
-from fmubuild.variables import discover_models
-from models.suspension import write_system_files
+from sprayboom.common.errors import InputError, SprayboomError, one_line
+from sprayboom.fmubuild.build import FMI_VERSIONS, build_inputs, design_file_models, model_inputs
+from sprayboom.fmubuild.model_description import variables_markdown
+from sprayboom.fmubuild.platforms import FMI2_MISSING, PLATFORMS, resolve_platforms
+from sprayboom.fmubuild.variables import discover_models
+from sprayboom.models.suspension import write_system_files
 
 
 def write_docs(folder: Path) -> list[Path]:

@@ -24,17 +24,17 @@ import math
 import re
 import sys
 import time
-from importlib.metadata import PackageNotFoundError, version
 from pathlib import Path
 from typing import Any, Callable
 
-from common.errors import InputError, SprayboomError, one_line
-from common.values import parse_value
-from cosim.master import ENGINES, SCHEMES, RunStats, simulate_system
-from cosim.results import check_output_path
-from cosim.ssp import read_ssp
+from sprayboom.common.errors import InputError, SprayboomError, one_line
+from sprayboom.common.provenance import sprayboom_version
+from sprayboom.common.values import parse_value
+from sprayboom.cosim.master import ENGINES, SCHEMES, RunStats, simulate_system
+from sprayboom.cosim.results import check_output_path
+from sprayboom.cosim.ssp import read_ssp
 from sprayboom import build_command
-from studies.stability import GATE_C_RUN_S, RULE, shortest_judged_run_s
+from sprayboom.studies.stability import GATE_C_RUN_S, RULE, shortest_judged_run_s
 
 #: the shortest run the stability criterion can judge [s]
 SHORTEST_RUN_S = shortest_judged_run_s()
@@ -53,7 +53,7 @@ def _assignments(items: list[str]) -> dict[str, str]:
 
 def _plant_assignments(items: list[str]) -> dict[str, Any]:
     """--set values of plant parameters: ``name=value`` (a ``BoomPlant.`` prefix is allowed)."""
-    from plant.parameters import ParameterError, parameter_variables
+    from sprayboom.plant.parameters import ParameterError, parameter_variables
 
     known = parameter_variables()
     out = {}
@@ -113,15 +113,15 @@ def _system_that_runs(args: argparse.Namespace, system, parameters: dict[str, st
     """--mount-motion and --save-system: (the system that runs, the recording or None)."""
     motion = None
     if args.mount_motion:
-        from models.mount_replay import read_mount_motion, replay_system
+        from sprayboom.models.mount_replay import read_mount_motion, replay_system
 
         if args.input:
             raise InputError("--mount-motion and --input cannot be combined: the recording is the run's external input")
         motion = read_mount_motion(args.mount_motion)
         system = replay_system(system)
     if args.save_system:
-        from cosim.ssp import write_ssp
-        from cosim.variables import describe_fmu
+        from sprayboom.cosim.ssp import write_ssp
+        from sprayboom.cosim.variables import describe_fmu
 
         typed = {}
         for name, text in parameters.items():  # an SSP file holds typed values: type them by their variable
@@ -169,8 +169,8 @@ def simulate_command(args: argparse.Namespace) -> int:
 
 
 def cross_check_command(args: argparse.Namespace) -> int:
-    from common.tables import markdown_table
-    from models.cross_check import check_against_reference, export_cross_check, simulate_from_inputs, validate_export
+    from sprayboom.common.tables import markdown_table
+    from sprayboom.models.cross_check import check_against_reference, export_cross_check, simulate_from_inputs, validate_export
 
     start = time.perf_counter()
     exported = export_cross_check(args.out, args.fmu_dir)
@@ -191,12 +191,12 @@ def cross_check_command(args: argparse.Namespace) -> int:
 def identify_command(args: argparse.Namespace) -> int:
     from dataclasses import replace
 
-    from common.progress import Progress
-    from common.tables import fit_width
-    from fmubuild.build import build_model
-    from identification.identify import IdentificationSettings, identify
-    from reporting.files import output_folder
-    from reporting.identification import summary_table, write_identification
+    from sprayboom.common.progress import Progress
+    from sprayboom.common.tables import fit_width
+    from sprayboom.fmubuild.build import build_model
+    from sprayboom.identification.identify import IdentificationSettings, identify
+    from sprayboom.reporting.files import output_folder
+    from sprayboom.reporting.identification import summary_table, write_identification
 
     out = output_folder(args.out)
     parameters = _plant_assignments(args.set or [])
@@ -220,10 +220,10 @@ def identify_command(args: argparse.Namespace) -> int:
 
 
 def tradeoff_command(args: argparse.Namespace) -> int:
-    from common.progress import Progress
-    from reporting.files import output_folder
-    from reporting.tradeoff import write_tradeoff
-    from studies.tradeoff import DEFAULT_BETAS, beta_tradeoff
+    from sprayboom.common.progress import Progress
+    from sprayboom.reporting.files import output_folder
+    from sprayboom.reporting.tradeoff import write_tradeoff
+    from sprayboom.studies.tradeoff import DEFAULT_BETAS, beta_tradeoff
 
     out = output_folder(args.out)
     progress = Progress(quiet=args.quiet)
@@ -242,9 +242,9 @@ def tradeoff_command(args: argparse.Namespace) -> int:
 
 
 def dose_command(args: argparse.Namespace) -> int:
-    from reporting.dose import write_dose
-    from reporting.files import output_folder
-    from studies.dose import DoseSettings, analyse_dose, read_result
+    from sprayboom.reporting.dose import write_dose
+    from sprayboom.reporting.files import output_folder
+    from sprayboom.studies.dose import DoseSettings, analyse_dose, read_result
 
     settings = DoseSettings(nozzle_spacing_m=args.nozzle_spacing, height_m=args.height, fan_angle_deg=args.angle,
                             **({"settle_s": args.settle} if args.settle is not None else {}))
@@ -267,10 +267,10 @@ def dose_command(args: argparse.Namespace) -> int:
 def campaign_command(args: argparse.Namespace) -> int:
     import os
 
-    from cosim.cluster import cluster_client
-    from reporting.campaign import write_campaign
-    from reporting.files import output_folder
-    from studies.campaign import CSV_NAME, read_campaign_spec, run_campaign
+    from sprayboom.cosim.cluster import cluster_client
+    from sprayboom.reporting.campaign import write_campaign
+    from sprayboom.reporting.files import output_folder
+    from sprayboom.studies.campaign import CSV_NAME, read_campaign_spec, run_campaign
 
     if args.scheduler and args.workers is not None:
         raise InputError("give --scheduler (an existing cluster) or --workers (a local one), not both")
@@ -303,9 +303,9 @@ def campaign_command(args: argparse.Namespace) -> int:
 
 
 def run_command(args: argparse.Namespace) -> int:
-    from common.progress import Progress
+    from sprayboom.common.progress import Progress
     from sprayboom.main_job import run_main_job
-    from studies.acceptance import MonteCarloSettings
+    from sprayboom.studies.acceptance import MonteCarloSettings
 
     run_main_job(args.out, duration_s=args.duration, variants=not args.no_variants,
                  monte_carlo=MonteCarloSettings(duration_s=args.monte_carlo_duration),
@@ -314,15 +314,8 @@ def run_command(args: argparse.Namespace) -> int:
     return 0
 
 
-def _version() -> str:
-    try:
-        return version("sprayboom")
-    except PackageNotFoundError:  # run from a source tree that was not installed
-        return "unknown (not installed)"
-
-
 def _campaign_help() -> str:
-    from studies import campaign_spec
+    from sprayboom.studies import campaign_spec
 
     doc = campaign_spec.__doc__
     return doc[doc.index("The spec (TOML)"):].strip()
@@ -331,7 +324,7 @@ def _campaign_help() -> str:
 def parser() -> argparse.ArgumentParser:
     main_parser = argparse.ArgumentParser(prog="sprayboom", description=__doc__,
                                           formatter_class=argparse.RawDescriptionHelpFormatter)
-    main_parser.add_argument("--version", action="version", version=f"sprayboom {_version()}")
+    main_parser.add_argument("--version", action="version", version=f"sprayboom {sprayboom_version()}")
     quiet = argparse.ArgumentParser(add_help=False)
     quiet.add_argument("--quiet", action="store_true", help="no progress, only the results")
     commands = main_parser.add_subparsers(dest="command", required=True)
@@ -396,7 +389,7 @@ def parser() -> argparse.ArgumentParser:
     trade.add_argument("--duration", type=positive("--duration", "s", SHORTEST_RUN_S, inclusive=True), default=60.0,
                        help=f"length of each validation run [s], at least {SHORTEST_RUN_S:g} (default 60)")
     trade.add_argument("--no-variants", action="store_true", help="skip the plant variants")
-    from studies.dose import help_text
+    from sprayboom.studies.dose import help_text
 
     dose = commands.add_parser("dose", help="the spray deposit of a simulation result and its uniformity",
                                description=help_text())

@@ -4,7 +4,7 @@ gates, validate, with and without the friction compensation.
 Two controllers are designed by the same pipeline: one on the plant as it is (the paper's), one
 with the friction compensation in front of the plant (identified through it, the dead band
 measured on the rig). Each passes gates (a) and (b) in its beta iteration and gate (c), the
-nonlinear Monte Carlo, on the campaign engine (:mod:`studies.acceptance`); each is validated on
+nonlinear Monte Carlo, on the campaign engine (:mod:`sprayboom.studies.acceptance`); each is validated on
 the built-in tracks and the plant variants. The compensated one ships only if it passes all
 three gates and beats the other on the smooth track and in the Monte Carlo's median reduction
 (the decision of the design-gates issue); otherwise the one without ships.
@@ -32,27 +32,27 @@ from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
-from common.progress import Progress
-from controller.design import DesignSettings, design_controllers
-from cosim.cluster import cluster_client
-from fmubuild.build import build_all, build_model, design_file_models
-from fmubuild.design_file import write_design_file
-from fmubuild.platforms import default_platforms
-from fmubuild.variables import discover_models
-from identification.identify import IdentificationSettings, identify, identify_compensated
-from models.suspension import SYSTEM_FILE, write_system_files
-from models.tracks import BUILTIN_TRACKS
-from reporting.acceptance import acceptance_document, write_acceptance
-from reporting.design import write_design_report
-from reporting.files import output_folder, save_figure, write_json, write_text
-from reporting.identification import write_identification
-from reporting.summary import summary_document, summary_markdown
-from reporting.validation import tips_figure
-from studies.acceptance import Acceptance, MonteCarloSettings, controller_fmus, gate_c, plant_box
-from studies.design_variant import VARIANTS, DesignVariant, choose_shipped
-from studies.dose import compare_dose
-from studies.isolation import isolation_bound
-from studies.validation import compare, run_all, standard_runs
+from sprayboom.common.progress import Progress
+from sprayboom.controller.design import DesignSettings, design_controllers
+from sprayboom.cosim.cluster import cluster_client
+from sprayboom.fmubuild.build import build_all, build_model, design_file_models
+from sprayboom.fmubuild.design_file import write_design_file
+from sprayboom.fmubuild.platforms import default_platforms
+from sprayboom.fmubuild.variables import discover_models
+from sprayboom.identification.identify import IdentificationSettings, identify, identify_compensated
+from sprayboom.models.suspension import SYSTEM_FILE, write_system_files
+from sprayboom.models.tracks import BUILTIN_TRACKS
+from sprayboom.reporting.acceptance import acceptance_document, write_acceptance
+from sprayboom.reporting.design import write_design_report
+from sprayboom.reporting.files import output_folder, save_figure, write_json, write_text
+from sprayboom.reporting.identification import write_identification
+from sprayboom.reporting.summary import summary_document, summary_markdown
+from sprayboom.reporting.validation import tips_figure
+from sprayboom.studies.acceptance import Acceptance, MonteCarloSettings, controller_fmus, gate_c, plant_box
+from sprayboom.studies.design_variant import VARIANTS, DesignVariant, choose_shipped
+from sprayboom.studies.dose import compare_dose
+from sprayboom.studies.isolation import isolation_bound
+from sprayboom.studies.validation import compare, run_all, standard_runs
 
 def run_main_job(out_dir: str | Path, identification: IdentificationSettings = IdentificationSettings(),
                  design: DesignSettings = DesignSettings(), duration_s: float = 60.0, variants: bool = True,

@@ -3,11 +3,11 @@
 The maintainers' decision of 2026-12-15 (DESIGN.md), fixed before any result was seen:
 
 * gate (a), the paper's robustness check, and gate (b), the margins, act inside the beta
-  iteration (:func:`controller.design.design_controller`): per channel the smallest beta that
+  iteration (:func:`sprayboom.controller.design.design_controller`): per channel the smallest beta that
   passes both, by bisection;
-* gate (c) is a nonlinear Monte Carlo on the campaign engine (:mod:`studies.campaign`): at least
+* gate (c) is a nonlinear Monte Carlo on the campaign engine (:mod:`sprayboom.studies.campaign`): at least
   40 samples at a fixed seed over the box below, each run with the controller off and on; every
-  sample must be stable by the criterion of :mod:`studies.stability` (the decision of
+  sample must be stable by the criterion of :mod:`sprayboom.studies.stability` (the decision of
   2026-12-21: 600 s runs judged in 30 s windows after 10 s). If one is not, both betas are
   raised by ``beta_step`` (1.25, fixed beforehand: four steps double beta) and the Monte Carlo
   runs again on the same samples, until it passes or ``max_steps`` is reached. The gate that
@@ -18,7 +18,7 @@ How it runs (:func:`gate_c`): the controller-off run of a sample does not depend
 so it runs once per sample and serves every beta step of every variant (the variants share the
 box, the seed and so the samples); the controller-on runs of one step of every variant still
 judged, and in the first step the calibration controls of the criterion
-(:mod:`studies.calibration`), are in flight together on the cluster; a run stops as soon as its
+(:mod:`sprayboom.studies.calibration`), are in flight together on the cluster; a run stops as soon as its
 verdict is certain.
 
 The box (``Component.variable``: range; the issue's box, and for the friction parameters that
@@ -57,18 +57,18 @@ from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any, Callable, Mapping, Sequence
 
-from common.errors import StudyError
-from controller.design import CHANNELS, DesignSettings, SuspensionController, design_controller
-from controller.robustness import BETA_MAX
-from fmubuild.build import build_model, design_file_models
-from fmubuild.design_file import DesignFile, write_design_file
-from identification.identify import Identification
-from models.suspension import COMPONENTS
-from plant.parameters import default_parameters
-from studies.calibration import ControlResult, control_designs, judge_control, loop_gain_margin, off_control
-from studies.campaign import (CampaignFmus, CampaignRun, CampaignSpec, CampaignTable, read_campaign_fmus,
+from sprayboom.common.errors import StudyError
+from sprayboom.controller.design import CHANNELS, DesignSettings, SuspensionController, design_controller
+from sprayboom.controller.robustness import BETA_MAX
+from sprayboom.fmubuild.build import build_model, design_file_models
+from sprayboom.fmubuild.design_file import DesignFile, write_design_file
+from sprayboom.identification.identify import Identification
+from sprayboom.models.suspension import COMPONENTS
+from sprayboom.plant.parameters import default_parameters
+from sprayboom.studies.calibration import ControlResult, control_designs, judge_control, loop_gain_margin, off_control
+from sprayboom.studies.campaign import (CampaignFmus, CampaignRun, CampaignSpec, CampaignTable, read_campaign_fmus,
                               run_campaigns, run_off_runs, sample_plan, write_campaign_spec)
-from studies.stability import GATE_C_RUN_S
+from sprayboom.studies.stability import GATE_C_RUN_S
 
 MONTE_CARLO_TRACKS = ("rough", "smooth", "ISO-B", "ISO-C", "ISO-D")
 KMH = 1.0 / 3.6
@@ -265,7 +265,7 @@ def gate_c(candidates: Mapping[str, tuple[Identification, SuspensionController]]
     Parameters
     ----------
     candidates : variant key -> (its identification, its design at the betas of gates (a) and
-        (b), :func:`controller.design.design_controller`); the calibration's gain-margin control
+        (b), :func:`sprayboom.controller.design.design_controller`); the calibration's gain-margin control
         uses the variant ``"without_compensation"``
     fixed_fmus : folder with ``fmi2/`` FMUs of the plant, track and tractor
     work_dir : folder for each variant's Monte Carlo designs, FMUs and specs (``<key>/gate_c/``)
@@ -352,7 +352,7 @@ def accept_design(ident: Identification, fixed_fmus: str | Path, work_dir: str |
                   client: Any = None, progress: bool | None = None,
                   note: Callable[[str], None] | None = None, key: str = "without_compensation") -> Acceptance:
     """The design of one identification that passes gates (a), (b) and (c): its beta iteration
-    (:func:`controller.design.design_controller`), then :func:`gate_c` on it alone."""
+    (:func:`sprayboom.controller.design.design_controller`), then :func:`gate_c` on it alone."""
     if settings.beta is not None:
         raise StudyError("accept_design iterates beta: give DesignSettings with beta = None")
     first = design_controller(ident, settings, note)

@@ -14,7 +14,7 @@ Positive controls (must be flagged)
     * ``scaled 1.5 GM``: the design without compensation at the betas of gates (a) and (b), its
       output scaled by 1.5 times the loop's gain margin on the identified model, flagged in at
       least 90 % of the samples. The model's channels are decoupled, so the MIMO loop under a
-      common gain has the smaller of the two channels' gain margins (controller.loop.Margins);
+      common gain has the smaller of the two channels' gain margins (sprayboom.controller.loop.Margins);
     * ``full dead band``: the compensated design of the design-gates issue at its betas of gates
       (a) and (b) (it inverts the whole dead band measured at the nominal plant), flagged in the
       samples that its note found unstable: 33 and 14 at seed 2026. Its design file is kept
@@ -33,8 +33,8 @@ from typing import Any, Mapping, Sequence
 
 import numpy as np
 
-from fmubuild.design_file import DesignFile, read_design_file
-from studies.campaign_runs import OffRun
+from sprayboom.fmubuild.design_file import DesignFile, read_design_file
+from sprayboom.studies.campaign_runs import OffRun
 
 #: The compensated design of the design-gates issue at its betas of gates (a) and (b).
 FULL_COMPENSATION_DESIGN = Path(__file__).with_name("calibration_data") / "full_deadband_compensation_design.json"
@@ -135,7 +135,7 @@ def judge_control(control: ControlDesign, rows: Sequence[Mapping[str, Any]]) -> 
 
 
 def off_control(off_runs: Mapping[int, OffRun], tracks: Mapping[int, str]) -> ControlResult:
-    """The ``off`` control: the off runs' own verdicts (:attr:`~studies.campaign_runs.OffRun.stable_off`)."""
+    """The ``off`` control: the off runs' own verdicts (:attr:`~sprayboom.studies.campaign_runs.OffRun.stable_off`)."""
     rows = [{"sample": i, "track": tracks.get(i, ""), "stable": off.stable_off and not off.error,
              "stability_reason": off.error or off.stability_reason_off, "judged_s": off.duration_s, "error": off.error}
             for i, off in sorted(off_runs.items())]

@@ -1,10 +1,10 @@
 """Campaigns: many closed-loop runs over a declared parameter space, on dask.distributed.
 
-A campaign is a :class:`studies.campaign_spec.CampaignSpec` (in Python, or a TOML file read by
-:func:`studies.campaign_spec.read_campaign_spec`; its format is there). Each of its samples
-(:mod:`studies.campaign_runs`) runs the four-FMU closed loop with the controller off and on, on
+A campaign is a :class:`sprayboom.studies.campaign_spec.CampaignSpec` (in Python, or a TOML file read by
+:func:`sprayboom.studies.campaign_spec.read_campaign_spec`; its format is there). Each of its samples
+(:mod:`sprayboom.studies.campaign_runs`) runs the four-FMU closed loop with the controller off and on, on
 the same plant, track and speed, and becomes one row of the table. :func:`run_campaign` runs a
-campaign on a dask cluster (:mod:`cosim.cluster`: a local one, or an existing one), each task
+campaign on a dask cluster (:mod:`sprayboom.cosim.cluster`: a local one, or an existing one), each task
 carrying the FMUs as bytes; :func:`run_off_runs` and :func:`run_campaigns` let several
 campaigns over the same samples (other designs) share one controller-off run per sample and
 keep the cluster busy with all their runs at once.
@@ -18,12 +18,12 @@ SeedSequence. A sample is therefore the same wherever and whenever it runs.
 
 Results
 -------
-One row per sample (:data:`studies.campaign_spec.METRIC_COLUMNS`; displacements in m, pressures
-in Pa): the tip RMS about the mean after :data:`studies.stability.SETTLE_S`, off and on, left and
+One row per sample (:data:`sprayboom.studies.campaign_spec.METRIC_COLUMNS`; displacements in m, pressures
+in Pa): the tip RMS about the mean after :data:`sprayboom.studies.stability.SETTLE_S`, off and on, left and
 right, their ratios, ``reduction`` = the RMS over both tips off / on (``sqrt(mean(off_l^2,
 off_r^2)) / sqrt(mean(on_l^2, on_r^2))``, the figure of the quantiles), the largest rod excursion
 and chamber pressure with the controller on, and the verdict of
-:func:`studies.stability.assess_stability` (``stable``, ``stability_reason``, ``judged_on``, the
+:func:`sprayboom.studies.stability.assess_stability` (``stable``, ``stability_reason``, ``judged_on``, the
 tests the run was long enough for, ``harm``, ``growth``, ``clamp_share``) with the run's own
 stroke, end-stop zone and clamp. ``judged_s`` is how long the controller-on run ran: a run
 stops early once a test that nothing can clear holds (``early_stop``, the default), and its
@@ -37,7 +37,7 @@ With an output folder the rows go to ``DIR/campaign.csv`` as they finish (each r
 and flushed, so Ctrl-C leaves a valid partial file), beside ``DIR/campaign.spec.json`` (what the
 campaign is: spec, design and FMU identity); at the end the file is rewritten sorted by sample.
 ``resume=True`` keeps the rows of a file written by the same campaign and runs only the rest
-(:mod:`studies.campaign_files`).
+(:mod:`sprayboom.studies.campaign_files`).
 """
 
 from __future__ import annotations
@@ -55,16 +55,16 @@ from typing import TYPE_CHECKING, Any, Iterator, Mapping, Sequence
 
 import numpy as np
 
-from common.errors import StudyError
-from cosim.cluster import FileSet, cluster_client, map_completed
-from cosim.variables import FmuVariable, describe_fmu
-from fmubuild.build import build_all
-from models.suspension import COMPONENTS
-from studies.campaign_files import (CSV_NAME, SPEC_NAME, CampaignFileError, campaign_identity, format_cell,
+from sprayboom.common.errors import StudyError
+from sprayboom.cosim.cluster import FileSet, cluster_client, map_completed
+from sprayboom.cosim.variables import FmuVariable, describe_fmu
+from sprayboom.fmubuild.build import build_all
+from sprayboom.models.suspension import COMPONENTS
+from sprayboom.studies.campaign_files import (CSV_NAME, SPEC_NAME, CampaignFileError, campaign_identity, format_cell,
                                     read_rows_csv, resume_rows, write_rows_csv)
-from studies.campaign_runs import (FMI_VERSION, OffRun, Sample, SampleFiles, blank_row, error_text, profile_name,
+from sprayboom.studies.campaign_runs import (FMI_VERSION, OffRun, Sample, SampleFiles, blank_row, error_text, profile_name,
                                    run_off, run_sample, sample_plan)
-from studies.campaign_spec import (METRIC_COLUMNS, SAMPLINGS, SPEED, CampaignSpec, CampaignSpecError, check_spec,
+from sprayboom.studies.campaign_spec import (METRIC_COLUMNS, SAMPLINGS, SPEED, CampaignSpec, CampaignSpecError, check_spec,
                                    check_variables, read_campaign_spec, track_kind, write_campaign_spec)
 
 if TYPE_CHECKING:
@@ -246,7 +246,7 @@ def run_off_runs(spec: CampaignSpec, fmus: CampaignFmus, client: "Client | None"
     """The controller-off run of every sample of ``spec`` (or of ``samples``), by sample index.
 
     They serve every campaign over the same samples (:attr:`CampaignRun.off_runs`), whatever
-    its design. A run that fails is an :class:`~studies.campaign_runs.OffRun` with its ``error``.
+    its design. A run that fails is an :class:`~sprayboom.studies.campaign_runs.OffRun` with its ``error``.
     """
     plan, _ = _checked_plan(spec, fmus)
     todo = [s for s in plan if samples is None or s.index in set(samples)]

@@ -1,7 +1,7 @@
 """A campaign's files: its table as CSV, what identifies the campaign, resuming an interrupted one.
 
 ``DIR/campaign.csv`` holds one row per sample in the columns of
-:attr:`studies.campaign_spec.CampaignSpec.columns` (booleans ``true``/``false``, floats in
+:attr:`sprayboom.studies.campaign_spec.CampaignSpec.columns` (booleans ``true``/``false``, floats in
 shortest round-trip form, so a row read back equals the row written); ``DIR/campaign.spec.json``
 says what campaign wrote it (:func:`campaign_identity`), so that ``--resume`` refuses a folder
 written by another spec, design or build.
@@ -18,9 +18,9 @@ from typing import Any, Mapping, Sequence
 
 import numpy as np
 
-from common.errors import InputError, StudyError, one_line
-from common.values import parse_value, value_kind
-from studies.campaign_spec import TEXT_COLUMNS, CampaignSpec, track_kind
+from sprayboom.common.errors import InputError, StudyError, one_line
+from sprayboom.common.values import parse_value, value_kind
+from sprayboom.studies.campaign_spec import TEXT_COLUMNS, CampaignSpec, track_kind
 
 CSV_NAME = "campaign.csv"
 SPEC_NAME = "campaign.spec.json"

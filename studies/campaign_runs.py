@@ -8,13 +8,13 @@ A sample (:class:`Sample`) is a point of the campaign's space with its own seed,
   matrices), so it runs once per sample and its :class:`OffRun` serves every design judged on
   that sample (gate (c)'s beta steps and both variants);
 * with the controller on (:func:`run_on`), judged beside the off run by the stability criterion
-  (:mod:`studies.stability`). With ``early_stop`` the run ends as soon as a test that nothing can
+  (:mod:`sprayboom.studies.stability`). With ``early_stop`` the run ends as soon as a test that nothing can
   clear holds (its verdict is the full run's).
 
-:func:`run_sample` does both and gives the sample's row (:data:`studies.campaign_spec.METRIC_COLUMNS`).
+:func:`run_sample` does both and gives the sample's row (:data:`sprayboom.studies.campaign_spec.METRIC_COLUMNS`).
 Any failure (a refused parameter, an FMU error) becomes the row's ``error``.
 
-Figures (tip RMS, reductions) are about the mean after :data:`studies.stability.SETTLE_S`
+Figures (tip RMS, reductions) are about the mean after :data:`sprayboom.studies.stability.SETTLE_S`
 (5 s) over the whole run; for a run stopped early, over the whole seconds it ran, for the off
 run too (from its per-second sums), so that the two are compared over the same span.
 """
@@ -33,15 +33,15 @@ from typing import Any, Mapping, Sequence
 import numpy as np
 from scipy.stats import qmc
 
-from common.errors import StudyError, one_line
-from cosim.master import simulate_system
-from cosim.variables import describe_fmu
-from models.suspension import COMPONENTS, boom_suspension
-from models.tracks import (ARTIFICIAL_TRACK_N_MIN, ISO8608_CLASSES, ROUGH, SMOOTH, TrackSpec, generate_track,
+from sprayboom.common.errors import StudyError, one_line
+from sprayboom.cosim.master import simulate_system
+from sprayboom.cosim.variables import describe_fmu
+from sprayboom.models.suspension import COMPONENTS, boom_suspension
+from sprayboom.models.tracks import (ARTIFICIAL_TRACK_N_MIN, ISO8608_CLASSES, ROUGH, SMOOTH, TrackSpec, generate_track,
                            write_profile_csv)
-from studies.campaign_spec import (BUILTIN_NAMES, ISO_LENGTH_UNIT_M, ISO_NAMES, METRIC_COLUMNS, SPEED, CampaignSpec,
+from sprayboom.studies.campaign_spec import (BUILTIN_NAMES, ISO_LENGTH_UNIT_M, ISO_NAMES, METRIC_COLUMNS, SPEED, CampaignSpec,
                                    track_kind)
-from studies.stability import (JUDGED, RULE, SETTLE_S, Limits, OffReference, StabilityMonitor, assess_stability,
+from sprayboom.studies.stability import (JUDGED, RULE, SETTLE_S, Limits, OffReference, StabilityMonitor, assess_stability,
                                off_reference)
 
 FMI_VERSION = 2
@@ -90,7 +90,7 @@ class Sample:
 
 
 def sample_seed(campaign_seed: int, index: int) -> int:
-    """The seed of sample ``index`` (:mod:`studies.campaign`, Seeds)."""
+    """The seed of sample ``index`` (:mod:`sprayboom.studies.campaign`, Seeds)."""
     return int(np.random.SeedSequence(campaign_seed, spawn_key=(index,)).generate_state(1)[0])
 
 
@@ -110,7 +110,7 @@ def sample_plan(spec: CampaignSpec, values: Mapping[str, Sequence[Any]] | None =
     Parameters
     ----------
     spec : a checked spec
-    values : the [values] typed by their variables (:func:`studies.campaign_spec.check_variables`;
+    values : the [values] typed by their variables (:func:`sprayboom.studies.campaign_spec.check_variables`;
         default: as given)
     """
     values = dict(spec.values if values is None else values)

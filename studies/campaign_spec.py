@@ -1,11 +1,11 @@
-"""The spec of a campaign (:mod:`studies.campaign`): what it runs, read from TOML and checked.
+"""The spec of a campaign (:mod:`sprayboom.studies.campaign`): what it runs, read from TOML and checked.
 
 A campaign is a :class:`CampaignSpec` (in Python, or a TOML file read by
 :func:`read_campaign_spec`). Each of its samples runs the four-FMU closed loop
-(:func:`models.suspension.boom_suspension`) twice on the same plant, track and speed, with the
-controller off and on (:func:`studies.campaign_runs.run_sample`), and becomes one row of the
-table (:data:`METRIC_COLUMNS`). :func:`studies.campaign.run_campaign` runs the samples on a dask
-cluster (:mod:`cosim.cluster`: a local one, or an existing one), each task carrying the FMUs as
+(:func:`sprayboom.models.suspension.boom_suspension`) twice on the same plant, track and speed, with the
+controller off and on (:func:`sprayboom.studies.campaign_runs.run_sample`), and becomes one row of the
+table (:data:`METRIC_COLUMNS`). :func:`sprayboom.studies.campaign.run_campaign` runs the samples on a dask
+cluster (:mod:`sprayboom.cosim.cluster`: a local one, or an existing one), each task carrying the FMUs as
 bytes.
 
 The spec (TOML)
@@ -38,13 +38,13 @@ The spec (TOML)
   ``tracks`` list is cycled the same way.
 * tracks: ``"rough"`` and ``"smooth"`` are the built-in tracks (Track.track 2 and 1, at their test
   speeds 5 and 12 km/h); ``"ISO-A"`` .. ``"ISO-H"`` an ISO 8608 profile of that class
-  (:func:`models.tracks.generate_track`, the built-in tracks' band and spacing) generated on the
+  (:func:`sprayboom.models.tracks.generate_track`, the built-in tracks' band and spacing) generated on the
   worker from the sample's seed, as long as the run's distance (a multiple of 100 m), so it
   does not repeat; anything else is a CSV profile file (header ``distance,z_left,z_right``, the
   path relative to the spec file), whose bytes travel with the tasks. ISO and CSV tracks run at
   5 km/h unless ``speed`` is given.
 * A ``Component.variable`` must be a parameter of that component's FMU; its values are typed by
-  the variable (:func:`common.values.parse_value`). ``BoomController.enabled``, ``Track.track``,
+  the variable (:func:`sprayboom.common.values.parse_value`). ``BoomController.enabled``, ``Track.track``,
   ``Track.profile``, ``Track.speed`` and ``Tractor.speed`` are set by the campaign itself (use
   ``tracks`` and ``speed``). Values are not range-checked here: the FMU judges them, and a value
   it refuses makes that sample an error row.
@@ -64,13 +64,13 @@ from typing import Any, Mapping, Sequence
 import numpy as np
 import tomli_w
 
-from common.errors import InputError, SprayboomError, StudyError, one_line
-from common.values import parse_value
-from cosim.variables import FmuVariable
-from fmubuild.design_file import read_design_file
-from models.suspension import COMPONENTS
-from models.tracks import ISO8608_CLASSES, read_profile_csv
-from studies.stability import RULE, shortest_judged_run_s
+from sprayboom.common.errors import InputError, SprayboomError, StudyError, one_line
+from sprayboom.common.values import parse_value
+from sprayboom.cosim.variables import FmuVariable
+from sprayboom.fmubuild.design_file import read_design_file
+from sprayboom.models.suspension import COMPONENTS
+from sprayboom.models.tracks import ISO8608_CLASSES, read_profile_csv
+from sprayboom.studies.stability import RULE, shortest_judged_run_s
 
 #: The pseudo-variable of the forward speed [m/s] (Track.speed and Tractor.speed alike).
 SPEED = "speed"
@@ -263,7 +263,7 @@ def check_variables(spec: CampaignSpec, variables: Mapping[str, Mapping[str, Fmu
     Parameters
     ----------
     spec : a spec that passed :func:`check_spec`
-    variables : component -> its FMU's variables (:func:`cosim.variables.describe_fmu`)
+    variables : component -> its FMU's variables (:func:`sprayboom.cosim.variables.describe_fmu`)
 
     Returns
     -------

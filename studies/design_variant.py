@@ -12,10 +12,10 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Mapping
 
-from identification.identify import Identification
-from studies.acceptance import Acceptance
-from studies.dose import DoseComparison
-from studies.validation import Comparison
+from sprayboom.identification.identify import Identification
+from sprayboom.studies.acceptance import Acceptance
+from sprayboom.studies.dose import DoseComparison
+from sprayboom.studies.validation import Comparison
 
 #: Variant keys (folder names) and their labels.
 VARIANTS = {"without_compensation": "without friction compensation",

@@ -4,7 +4,7 @@ Why: fore-aft and yaw motion of the boom changes each nozzle's ground speed, and
 constant flow lays down flow / ground speed per metre of track, so the dose varies along the
 track (DESIGN "Decisions": the longitudinal CV is the agronomic figure). This module turns a
 co-simulation result into the deposit on a ground grid and its uniformity figures;
-:mod:`reporting.dose` writes them.
+:mod:`sprayboom.reporting.dose` writes them.
 
 The model
 ---------
@@ -18,7 +18,7 @@ Fore-aft position of a nozzle (ground frame moving with the mean travel, x forwa
     yaw counter-clockwise, so the left side moves back for psi > 0), plus on the arms
     (``|y| > y_hinge``) the arm's fore-aft deflection from the frame line,
     ``d = sum_i defl_i phi_i(xi)`` with the tip-normalised cantilever shapes
-    ``phi_i`` = :func:`plant.arm_modes.mode_shape` and ``xi = (|y| - y_hinge) / L_arm``.
+    ``phi_i`` = :func:`sprayboom.plant.arm_modes.mode_shape` and ``xi = (|y| - y_hinge) / L_arm``.
     ``defl_i`` are the columns ``BoomPlant.defl{1,2}_{left,right}`` (the tip's deflection in
     mode i). **Approximation without them:** the whole deflection of the tip from the frame line,
     ``tip_left - (x_frame - (y_hinge + L_arm) psi_frame)`` (right: ``+``), is distributed with
@@ -102,11 +102,11 @@ from pathlib import Path
 import numpy as np
 from scipy.ndimage import convolve1d
 
-from common.checks import check_positive
-from common.errors import StudyError
-from plant.arm_modes import N_MODES, mode_shape
-from plant.parameters import default_parameters
-from studies.stability import SETTLE_S
+from sprayboom.common.checks import check_positive
+from sprayboom.common.errors import StudyError
+from sprayboom.plant.arm_modes import N_MODES, mode_shape
+from sprayboom.plant.parameters import default_parameters
+from sprayboom.studies.stability import SETTLE_S
 
 #: Columns of a simulation result the deposit model needs.
 REQUIRED_COLUMNS = ("time", "BoomPlant.x_frame", "BoomPlant.psi_frame", "BoomPlant.tip_left", "BoomPlant.tip_right")

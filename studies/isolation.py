@@ -15,7 +15,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from studies.stability import SETTLE_S
+from sprayboom.studies.stability import SETTLE_S
 
 SIDES = ("left", "right")
 

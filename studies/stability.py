@@ -37,7 +37,7 @@ from typing import Mapping, Sequence
 
 import numpy as np
 
-from common.errors import StudyError
+from sprayboom.common.errors import StudyError
 
 SIDES = ("left", "right")
 
@@ -181,7 +181,7 @@ class Stability:
 
 
 def longest_true_run(mask: np.ndarray) -> int:
-    """Samples in the longest run of True (controller.robustness.longest_run does the same; not
+    """Samples in the longest run of True (sprayboom.controller.robustness.longest_run does the same; not
     imported from there, which would load python-control into every campaign worker)."""
     m = np.concatenate([[0], np.asarray(mask, dtype=np.int8), [0]])
     d = np.diff(m)
@@ -327,7 +327,7 @@ def assess_stability(off: OffReference | Mapping[str, np.ndarray] | np.ndarray,
 class StabilityMonitor:
     """Stops a controller-on run as soon as test (a), (b) or (d) holds (module docstring).
 
-    Give it to :func:`cosim.master.simulate_system` as ``monitor`` with ``outputs`` starting
+    Give it to :func:`sprayboom.cosim.master.simulate_system` as ``monitor`` with ``outputs`` starting
     with :data:`JUDGED`: it is called with each chunk's times and rows and returns True to end
     the run. Judge what was recorded with :func:`assess_stability` (same ``duration_s``): the
     verdict is the full run's, since these tests cannot clear once they hold. ``stopped_at``

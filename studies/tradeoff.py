@@ -5,7 +5,7 @@ list of fixed betas (the same beta for both channels) next to the beta iteration
 and runs each on the nonlinear plant (rough track, controller off and on, and the plant
 variants). For every design it gives what the paper's robustness check says (verdict, largest
 trend of ``|Delta_M| |T|``) next to what the nonlinear plant does (tip RMS reduction, stability
-on every variant); :mod:`reporting.tradeoff` writes ``tradeoff.md``, ``tradeoff.json`` and
+on every variant); :mod:`sprayboom.reporting.tradeoff` writes ``tradeoff.md``, ``tradeoff.json`` and
 ``tradeoff.png``.
 
 It answers the question the main job's numbers raise: how much tip reduction the robustness
@@ -23,13 +23,13 @@ from typing import Callable, Sequence
 
 import numpy as np
 
-from common.errors import StudyError
-from controller.design import CHANNELS, DesignSettings, SuspensionController, design_controller
-from fmubuild.build import build_all, build_model, design_file_models
-from fmubuild.design_file import write_design_file
-from fmubuild.variables import discover_models
-from identification.identify import IdentificationSettings, identify
-from studies.validation import RunMetrics, RunSpec, compare, run_all, standard_runs
+from sprayboom.common.errors import StudyError
+from sprayboom.controller.design import CHANNELS, DesignSettings, SuspensionController, design_controller
+from sprayboom.fmubuild.build import build_all, build_model, design_file_models
+from sprayboom.fmubuild.design_file import write_design_file
+from sprayboom.fmubuild.variables import discover_models
+from sprayboom.identification.identify import IdentificationSettings, identify
+from sprayboom.studies.validation import RunMetrics, RunSpec, compare, run_all, standard_runs
 
 DEFAULT_BETAS = (0.5, 0.7, 1.0, 1.4, 2.0, 2.8, 4.0)
 
@@ -82,7 +82,7 @@ def beta_tradeoff(work_dir: str | Path, betas: Sequence[float] = DEFAULT_BETAS,
     identification, design : settings of the identification and of every design (their
         ``beta`` field is replaced)
     duration_s : length of each validation run [s]
-    variants : also run the plant variants of :data:`studies.validation.PLANT_VARIANTS`
+    variants : also run the plant variants of :data:`sprayboom.studies.validation.PLANT_VARIANTS`
     on_row : called with each row and the seconds since the start, as soon as it is done
     note : hears what is being done (the identification, each design and its validation)
 

@@ -6,12 +6,12 @@ motion is judged as the paper judges it, by its vibration: RMS and peak of the t
 about its mean over the run (after a settling time), left and right; the mean (the static
 offset of the boom from the tractor, which the accelerometer feedback cannot see) is reported
 apart. Rod travel, chamber pressures and end-stop contact show what the hydraulics had to do.
-Whether the controller-on run is stable is the stated criterion of :mod:`studies.stability`
+Whether the controller-on run is stable is the stated criterion of :mod:`sprayboom.studies.stability`
 (no end stop, no growth from the middle to the last third, no sustained clamp of u), judged
 beside the controller-off run of the same track and plant.
 
 Plant variants the design never saw (:data:`PLANT_VARIANTS`) are run the same way. The runs
-return data; :mod:`reporting.validation` writes the tables and figures.
+return data; :mod:`sprayboom.reporting.validation` writes the tables and figures.
 """
 
 from __future__ import annotations
@@ -22,14 +22,14 @@ from typing import Any, Mapping, Sequence
 
 import numpy as np
 
-from cosim.master import simulate_system
-from cosim.parallel import run_parallel
-from cosim.variables import describe_fmu
-from models.suspension import boom_suspension
-from models.tracks import BUILTIN_TRACKS
-from plant.parameters import default_parameters
-from studies.dose import DEFLECTION_COLUMNS, DOSE_COLUMNS
-from studies.stability import SETTLE_S, Stability, StabilityRule, assess_stability
+from sprayboom.cosim.master import simulate_system
+from sprayboom.cosim.parallel import run_parallel
+from sprayboom.cosim.variables import describe_fmu
+from sprayboom.models.suspension import boom_suspension
+from sprayboom.models.tracks import BUILTIN_TRACKS
+from sprayboom.plant.parameters import default_parameters
+from sprayboom.studies.dose import DEFLECTION_COLUMNS, DOSE_COLUMNS
+from sprayboom.studies.stability import SETTLE_S, Stability, StabilityRule, assess_stability
 
 _SIGNALS = ("BoomPlant.tip_left", "BoomPlant.tip_right", "BoomPlant.rod_left", "BoomPlant.rod_right",
           "BoomPlant.pA_left", "BoomPlant.pB_left", "BoomPlant.pA_right", "BoomPlant.pB_right",
@@ -163,7 +163,7 @@ class Comparison:
 def compare(runs: Sequence[tuple[RunMetrics, np.ndarray]], rule: StabilityRule = StabilityRule()
             ) -> list[Comparison]:
     """Pair the controller-off and -on runs of each track and plant (in the order met) and judge
-    the on run's stability beside the off run (:func:`studies.stability.assess_stability`)."""
+    the on run's stability beside the off run (:func:`sprayboom.studies.stability.assess_stability`)."""
     pairs: dict[tuple[str, str], dict[bool, tuple[RunMetrics, np.ndarray]]] = {}
     for m, result in runs:
         pairs.setdefault((m.track, m.variant), {})[m.enabled] = (m, result)

@@ -14,10 +14,10 @@ from pathlib import Path
 import control as ct
 import pytest
 
-from controller.weights import sensitivity_weight
-from fmubuild.build import build_all
-from fmubuild.platforms import default_platforms
-from identification.identify import IdentificationSettings, identify
+from sprayboom.controller.weights import sensitivity_weight
+from sprayboom.fmubuild.build import build_all
+from sprayboom.fmubuild.platforms import default_platforms
+from sprayboom.identification.identify import IdentificationSettings, identify
 
 TWO_PI = 2 * math.pi
 _s = ct.tf("s")
@@ -65,7 +65,7 @@ def raw_fmu(fmu, tmp_path_factory):
 @pytest.fixture(scope="session")
 def c_tools(tmp_path_factory) -> dict[str, Path]:
     """The C harness and fuzzer (fmubuild/c_tools), compiled once: c_tools["fmu_fuzz"]."""
-    from fmubuild.harness import TOOLS, compile_tool
+    from sprayboom.fmubuild.harness import TOOLS, compile_tool
 
     out = tmp_path_factory.mktemp("tools")
     return {name: compile_tool(name, out) for name in TOOLS}
@@ -80,8 +80,8 @@ def plant_fmu(fmu):
 @pytest.fixture(scope="session")
 def ssp_files(fmu_dir, tmp_path_factory):
     """BoomSuspension.ssp for FMI 2 and 3 (rough track, controller off), by version."""
-    from cosim.ssp import write_ssp
-    from models.suspension import boom_suspension
+    from sprayboom.cosim.ssp import write_ssp
+    from sprayboom.models.suspension import boom_suspension
 
     out = tmp_path_factory.mktemp("ssp")
     return {v: write_ssp(boom_suspension(fmu_dir, v, controller_enabled=False, stop_time=20.0),

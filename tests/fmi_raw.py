@@ -3,7 +3,7 @@
 fmpy's wrappers raise on a bad status and fill in arguments; the abuse tests need the opposite:
 every status code, every logged message, NULL pointers and wrong call sequences on purpose. Each
 call returns the FMI status (and values); the messages the FMU logged during the last call are in
-:attr:`Instance.recent`. Values are addressed by kind (:attr:`fmubuild.harness.Variable.kind`): an
+:attr:`Instance.recent`. Values are addressed by kind (:attr:`sprayboom.fmubuild.harness.Variable.kind`): an
 Enumeration ("enum") goes through fmi2Get/SetInteger in FMI 2 and fmi3Get/SetInt64 in FMI 3. The layout of our serialized FMU state (fmu_src/common/fmu_state.c,
 ``SerializedHeader``) is read by :class:`SerializedState`.
 """
@@ -18,7 +18,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Sequence
 
-from fmubuild.harness import FmuBinary, Variable
+from sprayboom.fmubuild.harness import FmuBinary, Variable
 
 OK, WARNING, DISCARD, ERROR, FATAL = 0, 1, 2, 3, 4
 

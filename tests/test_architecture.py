@@ -1,57 +1,86 @@
 """The layout is the architecture: packages in layers that import downwards only, no cycles.
 
-Every module's AST is walked, imports inside functions included, and each ``import`` or
-``from ... import`` of one of the project's packages becomes an edge between packages.
+Every package is a folder at the top of the tree mapped into the one import namespace
+``sprayboom`` (pyproject.toml's ``[tool.setuptools.package-dir]``: ``sprayboom.common`` is
+``common/``); the folder ``sprayboom/`` is the namespace's root and the top layer. Every
+module's AST is walked, imports inside functions included, and each ``import`` or ``from ...
+import`` of one of the project's packages becomes an edge between packages.
 """
 
 from __future__ import annotations
 
 import ast
+import subprocess
+import sys
+import tomllib
 from pathlib import Path
 
 import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
+NAMESPACE = "sprayboom"
 
 #: Bottom to top. A package may import its own modules and those of lower layers only.
 LAYERS = (
-    ("common",),
-    ("fmubuild", "cosim"),
-    ("models", "plant"),
-    ("identification",),
-    ("controller",),
-    ("studies",),
-    ("reporting",),
-    ("sprayboom",),
+    ("sprayboom.common",),
+    ("sprayboom.fmubuild", "sprayboom.cosim"),
+    ("sprayboom.models", "sprayboom.plant"),
+    ("sprayboom.identification",),
+    ("sprayboom.controller",),
+    ("sprayboom.studies",),
+    ("sprayboom.reporting",),
+    ("sprayboom",),  # the root: the command line, the main job, the Python API (sprayboom.cli, sprayboom.api, ...)
     ("build_fmu",),  # the script: python build_fmu.py is sprayboom.build_command
 )
 PACKAGES = {name: level for level, names in enumerate(LAYERS) for name in names}
+#: Folders where Python of the project lives outside the packages; they import only sprayboom.*.
+SCRIPT_FOLDERS = ("tests", "benchmarks", "tools")
+
+
+def package_dirs() -> dict[str, Path]:
+    """Package -> its folder, as pyproject.toml maps them (the data-only fmu_src/ left out)."""
+    table = tomllib.loads((ROOT / "pyproject.toml").read_text(encoding="utf-8"))
+    mapping = table["tool"]["setuptools"]["package-dir"]
+    return {name: ROOT / folder for name, folder in mapping.items() if (ROOT / folder / "__init__.py").is_file()}
 
 
 def project_modules() -> dict[str, list[Path]]:
     """Package name -> its Python files (the script build_fmu.py counts as a package)."""
+    folders = package_dirs()
     out: dict[str, list[Path]] = {}
     for name in PACKAGES:
-        folder = ROOT / name
-        out[name] = sorted(folder.rglob("*.py")) if folder.is_dir() else [ROOT / f"{name}.py"]
+        if name in folders:
+            out[name] = sorted(folders[name].rglob("*.py"))
+        else:
+            out[name] = [ROOT / f"{name}.py"]
     return out
+
+
+def package_of(module: str) -> str | None:
+    """The layer package a dotted module name belongs to (the longest match), or None."""
+    parts = module.split(".")
+    for n in range(len(parts), 0, -1):
+        if ".".join(parts[:n]) in PACKAGES:
+            return ".".join(parts[:n])
+    return None
+
+
+def imports(path: Path) -> list[tuple[str, int]]:
+    """(imported module, line) of every absolute import in the file, nested ones included."""
+    found = []
+    for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"), str(path))):
+        if isinstance(node, ast.Import):
+            found += [(alias.name, node.lineno) for alias in node.names]
+        elif isinstance(node, ast.ImportFrom) and node.level == 0 and node.module:
+            # from sprayboom import cli: the module sprayboom.cli, if it is one
+            found += [(f"{node.module}.{alias.name}", node.lineno) if node.module == NAMESPACE
+                      else (node.module, node.lineno) for alias in node.names]
+    return found
 
 
 def imported_packages(path: Path) -> set[tuple[str, int]]:
     """(project package, line) of every import in the file, nested ones included."""
-    found = set()
-    for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"), str(path))):
-        if isinstance(node, ast.Import):
-            names = [alias.name for alias in node.names]
-        elif isinstance(node, ast.ImportFrom) and node.level == 0 and node.module:
-            names = [node.module]
-        else:
-            continue
-        for name in names:
-            top = name.split(".")[0]
-            if top in PACKAGES:
-                found.add((top, node.lineno))
-    return found
+    return {(package, line) for module, line in imports(path) if (package := package_of(module)) is not None}
 
 
 def package_graph() -> dict[str, dict[str, list[str]]]:
@@ -92,9 +121,13 @@ def find_cycle(graph: dict[str, dict[str, list[str]]]) -> list[str] | None:
     return None
 
 
-def test_every_package_is_in_a_layer():
-    folders = {p.name for p in ROOT.iterdir() if (p / "__init__.py").is_file() and p.name != "tests"}
-    assert folders <= set(PACKAGES), f"packages without a layer: {sorted(folders - set(PACKAGES))}"
+def test_every_package_is_in_a_layer_and_mapped_into_the_namespace():
+    folders = {p.name for p in ROOT.iterdir() if (p / "__init__.py").is_file() and p.name not in SCRIPT_FOLDERS}
+    mapped = {path.name: name for name, path in package_dirs().items()}
+    assert folders <= set(mapped), f"packages not mapped into the namespace: {sorted(folders - set(mapped))}"
+    assert all(name == NAMESPACE or name == f"{NAMESPACE}.{folder}" for folder, name in mapped.items()), mapped
+    layered = set(PACKAGES) - {"build_fmu"}
+    assert set(mapped.values()) == layered, f"mapped but without a layer, or the reverse: {set(mapped.values()) ^ layered}"
 
 
 def test_no_import_cycle_between_packages():
@@ -112,19 +145,43 @@ def test_packages_import_downwards_only():
     assert not wrong, "\n".join(wrong)
 
 
-def test_the_cycle_finder_finds_a_cycle_hidden_in_a_function(tmp_path):
-    """The check itself can fail: a nested import closing a loop is found."""
+def test_the_project_is_imported_under_sprayboom_only():
+    """A folder's own name (``common``, ``plant``) is importable from the top of the tree, but it
+    is not what is installed: every import of the project, in the packages, the scripts, the
+    tests and the benchmarks, goes through the namespace."""
+    bare = {path.name for path in package_dirs().values()} - {NAMESPACE}
+    files = [p for paths in project_modules().values() for p in paths]
+    files += [p for folder in SCRIPT_FOLDERS for p in sorted((ROOT / folder).rglob("*.py"))]
+    wrong = [f"{path.relative_to(ROOT)}:{line}: {module}" for path in files for module, line in imports(path)
+             if module.split(".")[0] in bare]
+    assert not wrong, "imports outside the sprayboom namespace:\n" + "\n".join(wrong)
+
+
+def test_a_lower_layer_loads_nothing_above_it_through_the_root_package():
+    """Importing sprayboom.common runs sprayboom/__init__.py first: it must stay light, so that
+    what a lower layer imports brings in no upper layer (and import sprayboom costs nothing)."""
+    code = ("import sys, sprayboom.common.errors; import sprayboom; "
+            "print(sorted(m for m in sys.modules if m.split('.')[0] in ('sprayboom', 'numpy')))")
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=ROOT / "tests",
+                          check=True)
+    assert eval(done.stdout) == ["sprayboom", "sprayboom.common", "sprayboom.common.errors"]
+
+
+def test_the_checks_themselves_can_fail(tmp_path):
+    """A nested import closing a loop is found, and a bare folder name is seen as one."""
     module = tmp_path / "m.py"
-    module.write_text("import common.errors\n\ndef f():\n    from sprayboom.cli import main\n    return main\n")
-    assert ("sprayboom", 4) in imported_packages(module)
-    graph = {"common": {"sprayboom": ["m.py:4"]}, "sprayboom": {"common": ["cli.py:1"]}}
-    assert find_cycle(graph) == ["common", "sprayboom", "common"]
+    module.write_text("import sprayboom.common.errors\nfrom sprayboom import cli\n\n"
+                      "def f():\n    from sprayboom.cli import main\n    from plant.rig import x\n    return main\n")
+    assert {("sprayboom.common", 1), ("sprayboom", 2), ("sprayboom", 5)} == imported_packages(module)
+    assert ("plant.rig", 6) in imports(module)
+    graph = {"sprayboom.common": {"sprayboom": ["m.py:5"]}, "sprayboom": {"sprayboom.common": ["cli.py:1"]}}
+    assert find_cycle(graph) == ["sprayboom.common", "sprayboom", "sprayboom.common"]
 
 
-@pytest.mark.parametrize("package", sorted(n for n in PACKAGES if (ROOT / n).is_dir()))
+@pytest.mark.parametrize("package", sorted(package_dirs()))
 def test_each_package_says_what_lives_there(package):
-    doc = ast.get_docstring(ast.parse((ROOT / package / "__init__.py").read_text()))
-    assert doc and len(doc) > 40, f"{package}/__init__.py needs a docstring saying what lives there"
+    doc = ast.get_docstring(ast.parse((package_dirs()[package] / "__init__.py").read_text()))
+    assert doc and len(doc) > 40, f"{package_dirs()[package].name}/__init__.py needs a docstring saying what lives there"
 
 
 def test_the_readme_layout_table_matches_the_tree():

@@ -1,4 +1,4 @@
-"""The arms' bending modes (plant.arm_modes): cantilever shapes, normalised at the tip."""
+"""The arms' bending modes (sprayboom.plant.arm_modes): cantilever shapes, normalised at the tip."""
 
 from __future__ import annotations
 
@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 from scipy import integrate
 
-from plant.arm_modes import eigenvalue, first_moment, mode_shape, second_moment, shape_integrals
+from sprayboom.plant.arm_modes import eigenvalue, first_moment, mode_shape, second_moment, shape_integrals
 
 
 def test_eigenvalues_are_the_cantilever_roots():

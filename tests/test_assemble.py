@@ -1,5 +1,5 @@
-"""Tests of controller.assemble: K = V diag(k_t, k_r) U^T, Tustin, the sampled-loop check, and
-the design file it produces (written and read by fmubuild.design_file)."""
+"""Tests of sprayboom.controller.assemble: K = V diag(k_t, k_r) U^T, Tustin, the sampled-loop check, and
+the design file it produces (written and read by sprayboom.fmubuild.design_file)."""
 
 from __future__ import annotations
 
@@ -10,10 +10,10 @@ import control as ct
 import numpy as np
 import pytest
 
-from controller.assemble import (U, V, assemble_mimo, channel_provenance, check_loop, discretise_controller,
+from sprayboom.controller.assemble import (U, V, assemble_mimo, channel_provenance, check_loop, discretise_controller,
                                  plant_mimo, to_design_file, tustin)
-from controller.mixed_sensitivity import mixed_sensitivity
-from fmubuild.design_file import MAX_STATES, DesignFileError, read_design_file, write_design_file
+from sprayboom.controller.mixed_sensitivity import mixed_sensitivity
+from sprayboom.fmubuild.design_file import MAX_STATES, DesignFileError, read_design_file, write_design_file
 
 
 # ---------------------------------------------------------------------------------------------

@@ -12,7 +12,7 @@ from pathlib import Path
 import pytest
 
 from sprayboom.build_command import main as build_main
-from fmubuild.variables import VariableTableError, fmu_src_dir, parse_model_table
+from sprayboom.fmubuild.variables import VariableTableError, fmu_src_dir, parse_model_table
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -125,7 +125,7 @@ def test_limit_declarations_are_checked_against_each_other_and_the_start(tmp_pat
 
 def test_steps_and_sample_periods_declare_their_limits():
     """The FMUs refuse a solver_step or Ts outside these (doStep's sub-step limit needs them)."""
-    from fmubuild.build import model_inputs
+    from sprayboom.fmubuild.build import model_inputs
 
     for model, name in (("BoomPlant", "solver_step"), ("Tractor", "solver_step"), ("BoomController", "Ts")):
         v = model_inputs(model).table.variable(name)

@@ -1,5 +1,5 @@
 """The calibration of gate (c)'s stability criterion at full size: 40 samples of 600 s at the main
-job's seed, over gate (c)'s box (studies.calibration).
+job's seed, over gate (c)'s box (sprayboom.studies.calibration).
 
 The designs are those the main job judged: its designs at the betas of gates (a) and (b), kept in
 tests/data/gates_a_b/ (written by ``sprayboom run``, see their provenance), and the full
@@ -17,12 +17,12 @@ from pathlib import Path
 
 import pytest
 
-from cosim.cluster import cluster_client
-from fmubuild.design_file import read_design_file
-from studies.acceptance import MonteCarloSettings, prepare_campaign
-from studies.calibration import (FULL_COMPENSATION_DESIGN, FULL_COMPENSATION_UNSTABLE, GAIN_MARGIN_FACTOR,
+from sprayboom.cosim.cluster import cluster_client
+from sprayboom.fmubuild.design_file import read_design_file
+from sprayboom.studies.acceptance import MonteCarloSettings, prepare_campaign
+from sprayboom.studies.calibration import (FULL_COMPENSATION_DESIGN, FULL_COMPENSATION_UNSTABLE, GAIN_MARGIN_FACTOR,
                                  NEGATIVE_SCALE, POSITIVE_SHARE, scaled_design)
-from studies.campaign import CampaignRun, run_campaigns, run_off_runs
+from sprayboom.studies.campaign import CampaignRun, run_campaigns, run_off_runs
 
 pytestmark = pytest.mark.slow
 

@@ -23,12 +23,12 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from cosim.cluster import CACHE_FOLDER, FileSet, cluster_client, map_completed
-from cosim.parallel import run_parallel
-from models.tracks import ROUGH, generate_track, write_profile_csv
-from reporting.campaign import campaign_figure, write_campaign
+from sprayboom.cosim.cluster import CACHE_FOLDER, FileSet, cluster_client, map_completed
+from sprayboom.cosim.parallel import run_parallel
+from sprayboom.models.tracks import ROUGH, generate_track, write_profile_csv
+from sprayboom.reporting.campaign import campaign_figure, write_campaign
 from sprayboom.cli import main
-from studies.campaign import (CSV_NAME, CampaignFileError, CampaignRun, CampaignSpec, CampaignSpecError,
+from sprayboom.studies.campaign import (CSV_NAME, CampaignFileError, CampaignRun, CampaignSpec, CampaignSpecError,
                               build_campaign_fmus, check_variables, read_campaign_fmus, read_campaign_spec,
                               read_rows_csv, run_campaign, run_campaigns, run_off_runs, sample_plan,
                               write_campaign_spec)
@@ -434,8 +434,8 @@ def test_report_files(serial, tmp_path):
 
 def test_an_extracted_fmu_runs_in_place(fmu_dir, tmp_path):
     """What a campaign worker caches: FMUs extracted once, run in place, bit for bit as the archives."""
-    from cosim.master import simulate_system
-    from models.suspension import COMPONENTS, boom_suspension
+    from sprayboom.cosim.master import simulate_system
+    from sprayboom.models.suspension import COMPONENTS, boom_suspension
 
     files = {f"fmi2/{m}.fmu": (fmu_dir / "fmi2" / f"{m}.fmu").read_bytes() for m in COMPONENTS}
     root = FileSet.of(files, unpack=files).materialize(tmp_path)
@@ -451,8 +451,8 @@ def test_an_extracted_fmu_runs_in_place(fmu_dir, tmp_path):
 @pytest.fixture(scope="module")
 def loud(tmp_path_factory):
     """The shipped controller with its output scaled by twice its gain margin (its provenance's)."""
-    from fmubuild.design_file import read_design_file, write_design_file
-    from studies.calibration import scaled_design
+    from sprayboom.fmubuild.design_file import read_design_file, write_design_file
+    from sprayboom.studies.calibration import scaled_design
 
     shipped = read_design_file(Path(__file__).resolve().parents[1] / "fmu_src" / "BoomController" /
                                "default_design.json")

@@ -10,7 +10,7 @@ from pathlib import Path
 
 import pytest
 
-from common.errors import InputError, SprayboomError, one_line
+from sprayboom.common.errors import InputError, SprayboomError, one_line
 from sprayboom import cli
 from sprayboom.build_command import main as build_main
 
@@ -25,7 +25,7 @@ def one_error_line(err: str) -> str:
 
 
 def test_a_design_file_in_utf16_is_one_line_naming_the_file(tmp_path, capsys):
-    from fmubuild.build import model_inputs
+    from sprayboom.fmubuild.build import model_inputs
 
     path = tmp_path / "design.json"
     path.write_text(json.dumps(model_inputs("BoomController").design.to_document()), encoding="utf-16")
@@ -77,15 +77,15 @@ def test_a_bug_keeps_its_traceback(monkeypatch):
 
 
 def test_every_layer_error_is_a_sprayboom_error():
-    from common import errors
-    from controller.linear_systems import PlantStructureError
-    from fmubuild.design_file import DesignFileError
-    from fmubuild.variables import VariableTableError
-    from identification.excitation import ExcitationError
-    from identification.fit import FitError, UnstableFitError
-    from identification.frf import FRFError, NotSteadyError
-    from models.tracks import ProfileError
-    from plant.parameters import ParameterError
+    from sprayboom.common import errors
+    from sprayboom.controller.linear_systems import PlantStructureError
+    from sprayboom.fmubuild.design_file import DesignFileError
+    from sprayboom.fmubuild.variables import VariableTableError
+    from sprayboom.identification.excitation import ExcitationError
+    from sprayboom.identification.fit import FitError, UnstableFitError
+    from sprayboom.identification.frf import FRFError, NotSteadyError
+    from sprayboom.models.tracks import ProfileError
+    from sprayboom.plant.parameters import ParameterError
 
     layer_classes = [errors.InputError, errors.BuildError, errors.FMUError, errors.SystemDescriptionError,
                      errors.ModelError, errors.IdentificationError, errors.SynthesisError, errors.RobustnessError,

@@ -10,8 +10,8 @@ import time
 
 import pytest
 
-from common.progress import MAX_WIDTH, Progress
-from common.tables import fit_width, markdown_table
+from sprayboom.common.progress import MAX_WIDTH, Progress
+from sprayboom.common.tables import fit_width, markdown_table
 from sprayboom.cli import main
 
 

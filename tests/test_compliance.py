@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 from fmpy.validation import validate_fmu
 
-from plant.simulate import simulate_plant
+from sprayboom.plant.simulate import simulate_plant
 
 VERSIONS = (2, 3)
 MODELS = ("BoomController", "BoomPlant", "Track", "Tractor")

@@ -10,10 +10,10 @@ import numpy as np
 import pytest
 import scipy.signal
 
-from common.errors import FMUError
-from cosim.component import Component
-from fmubuild.build import build_model
-from fmubuild.design_file import DesignFile, write_design_file
+from sprayboom.common.errors import FMUError
+from sprayboom.cosim.component import Component
+from sprayboom.fmubuild.build import build_model
+from sprayboom.fmubuild.design_file import DesignFile, write_design_file
 from sprayboom.build_command import main as build_main
 
 VERSIONS = (2, 3)

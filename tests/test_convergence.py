@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from plant.simulate import simulate_plant
+from sprayboom.plant.simulate import simulate_plant
 
 QUIET = {"noise_rms": 0.0}
 MOUNT_X = ((0.004, 0.7, 0.0), (0.003, 1.6, 1.0), (0.002, 3.1, 2.0))  # amplitude m, frequency Hz, phase
@@ -72,8 +72,8 @@ def test_accelerometers_on_the_tractor_converge_with_the_communication_step(fmu_
     integrated against the mount extrapolated to its end; the one-step mismatch, through the
     stiff bristles of the stuck seals, cut the in-band accelerometer signal by half at 1 ms.
     """
-    from cosim.master import simulate_system
-    from models.suspension import boom_suspension
+    from sprayboom.cosim.master import simulate_system
+    from sprayboom.models.suspension import boom_suspension
 
     values = {}
     for step in (1e-3, 2.5e-4):

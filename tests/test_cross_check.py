@@ -13,7 +13,7 @@ step end).
   one step, so the difference is bounded by the tip rate times two steps.
 * ours vs ecos, FMI 2 and FMI 3: the same two tolerances as for libcosim (measured: equal bit for
   bit in Jacobi). ecos applies an SSP's parameter sets by name (``init(parameter_set=...)``), so
-  it is given the name every set of our SSPs has (:data:`cosim.ssp.PARAMETER_SET`). It cannot set
+  it is given the name every set of our SSPs has (:data:`sprayboom.cosim.ssp.PARAMETER_SET`). It cannot set
   FMI Enumeration variables (it warns "No variable named 'track' of type int"); the SSPs here
   give Track.track its start value (rough), so that costs nothing here. ecospy needs Debian's
   libtbb12 (``make test`` installs it); without it the ecos tests are skipped saying so.
@@ -28,8 +28,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from cosim.master import simulate_system
-from cosim.ssp import read_ssp
+from sprayboom.cosim.master import simulate_system
+from sprayboom.cosim.ssp import read_ssp
 
 DURATION, STEP = 20.0, 1e-3
 N = int(round(DURATION / STEP))
@@ -64,7 +64,7 @@ def ecos_tips(path) -> np.ndarray:
     except (ImportError, OSError) as exc:  # OSError: libecosc.so cannot load libtbb.so.12
         pytest.skip(f"ecos not available ({exc}): install Debian's libtbb12 (apt-get install -y libtbb12; "
                     "make test does it) and ecospy (pip install -e '.[test]')")
-    from cosim.ssp import PARAMETER_SET
+    from sprayboom.cosim.ssp import PARAMETER_SET
 
     EcosLib.set_log_level("err")
     sim = EcosSimulation(STEP, ssp_path=str(path))

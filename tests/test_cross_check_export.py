@@ -13,8 +13,8 @@ import pytest
 from fmpy.cross_check.validate_vendor_repo import read_csv
 from fmpy.util import read_ref_opt_file
 
-from fmubuild.build import package_version
-from models.cross_check import (MAX_CSV_BYTES, check_against_reference, export_cross_check, model_folder,
+from sprayboom.common.provenance import sprayboom_version
+from sprayboom.models.cross_check import (MAX_CSV_BYTES, check_against_reference, export_cross_check, model_folder,
                                 simulate_from_inputs, validate_export)
 from sprayboom import cli
 
@@ -33,7 +33,7 @@ def test_the_layout_holds_every_fmu_with_its_files(export):
     out, exported = export
     assert sorted((e.model, e.fmi_version) for e in exported) == sorted((m, v) for m in MODELS for v in (2, 3))
     for e in exported:
-        assert e.folder == out / "fmus" / f"{e.fmi_version}.0" / "cs" / "linux64" / "sprayboom" / package_version() / e.model
+        assert e.folder == out / "fmus" / f"{e.fmi_version}.0" / "cs" / "linux64" / "sprayboom" / sprayboom_version() / e.model
         assert e.folder == model_folder(out, e.model, e.fmi_version)
         files = {p.name for p in e.folder.iterdir()}
         expected = {f"{e.model}.fmu", f"{e.model}_ref.csv", f"{e.model}_ref.opt", "ReadMe.md"}

@@ -19,12 +19,12 @@ import zipfile
 import pytest
 from fmpy.util import fmu_info
 
-from common.errors import BuildError
-from fmubuild.foreign import Runner, runner_for
-from fmubuild.harness import FmuBinary, compile_tool, hex_double, run_abuse
-from fmubuild.platforms import PLATFORMS, compiler_for, native_platform
+from sprayboom.common.errors import BuildError
+from sprayboom.fmubuild.foreign import Runner, runner_for
+from sprayboom.fmubuild.harness import FmuBinary, compile_tool, hex_double, run_abuse
+from sprayboom.fmubuild.platforms import PLATFORMS, compiler_for, native_platform
 from sprayboom.build_command import main as build_main
-from models.platform_runs import closed_loop, relative_differences
+from sprayboom.models.platform_runs import closed_loop, relative_differences
 from tests.fmi_raw import SerializedState
 from tests.test_fmu_abuse import AMPLITUDE, BAD_STEPS, MODELS
 from tests.test_fmu_abuse_states import _crafted
@@ -293,7 +293,7 @@ def test_only_the_platforms_named_are_built(tmp_path, capsys):
 def test_the_abuse_checker_under_memcheck_has_no_error_and_no_leak(c_tools, raw_fmu, fmu, model, version, tmp_path):
     """The checker and the FMU natively under valgrind: its NULL arguments, bad steps and crafted
     states (the Track's carry its profile) leave no memory error and no leak."""
-    from fmubuild.harness import VALGRIND_MEMCHECK, valgrind
+    from sprayboom.fmubuild.harness import VALGRIND_MEMCHECK, valgrind
 
     memcheck = Runner(native_platform(), (valgrind(), *VALGRIND_MEMCHECK))
     result, _ = _abuse((native_platform(), memcheck, c_tools["fmu_abuse"]), raw_fmu, fmu, model, version, tmp_path)
@@ -304,7 +304,7 @@ def test_the_abuse_checker_under_memcheck_has_no_error_and_no_leak(c_tools, raw_
 
 def test_without_wine_or_qemu_the_runner_says_how_to_install_them(tmp_path, monkeypatch):
     """What the foreign tests skip with where the emulators are missing."""
-    from fmubuild import foreign
+    from sprayboom.fmubuild import foreign
 
     hidden = {*foreign.WINE_LOADERS, "qemu-aarch64", "qemu-aarch64-static"}
     which = shutil.which
@@ -318,7 +318,7 @@ def test_without_wine_or_qemu_the_runner_says_how_to_install_them(tmp_path, monk
 
 
 def test_the_controller_rebuilt_from_a_design_file_carries_every_platform(tmp_path):
-    from fmubuild.variables import fmu_src_dir
+    from sprayboom.fmubuild.variables import fmu_src_dir
 
     _built("x86_64-windows")
     _built("aarch64-linux")

@@ -8,12 +8,12 @@ import control as ct
 import numpy as np
 import pytest
 
-from controller.design import DesignSettings, design_controller
-from controller.weights import washout_filter
-from fmubuild.build import model_inputs
-from fmubuild.design_file import read_design_file, write_design_file
-from identification.identify import IdentificationSettings, identify, identify_compensated
-from reporting.design import design_table, iteration_tables, robustness_figure, sensitivity_figure
+from sprayboom.controller.design import DesignSettings, design_controller
+from sprayboom.controller.weights import washout_filter
+from sprayboom.fmubuild.build import model_inputs
+from sprayboom.fmubuild.design_file import read_design_file, write_design_file
+from sprayboom.identification.identify import IdentificationSettings, identify, identify_compensated
+from sprayboom.reporting.design import design_table, iteration_tables, robustness_figure, sensitivity_figure
 
 
 @pytest.fixture(scope="module")
@@ -86,7 +86,7 @@ def test_committed_default_design_is_the_pipelines(plant_fmu, tmp_path):
     assert prov.get("status") != "placeholder" and "acceptance" in prov and prov["variant"] in (
         "with_compensation", "without_compensation")
     if committed.friction_compensation is not None:  # as the main job: safe over gate (c)'s box
-        from studies.acceptance import plant_box
+        from sprayboom.studies.acceptance import plant_box
 
         box = {k.split(".", 1)[1]: r for k, r in plant_box().items() if k.startswith("BoomPlant.")}
         ident = identify_compensated(plant_fmu(2), tmp_path / "rig", IdentificationSettings(), box=box)

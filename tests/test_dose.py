@@ -16,10 +16,10 @@ import numpy as np
 import pytest
 from fmpy.util import write_csv
 
-from plant.arm_modes import mode_shape
-from reporting.dose import HEADLINE, comparison_document, comparison_table, dose_figure, write_dose
+from sprayboom.plant.arm_modes import mode_shape
+from sprayboom.reporting.dose import HEADLINE, comparison_document, comparison_table, dose_figure, write_dose
 from sprayboom import cli
-from studies.dose import (DEFLECTION_COLUMNS, REQUIRED_COLUMNS, DoseError, DoseSettings, analyse_dose, compare_dose,
+from sprayboom.studies.dose import (DEFLECTION_COLUMNS, REQUIRED_COLUMNS, DoseError, DoseSettings, analyse_dose, compare_dose,
                           nozzle_motion, static_pattern, transverse_weights)
 from tests.test_cli import one_error_line
 

@@ -17,7 +17,7 @@ from tests.sanitizers import FLAGS, ROOT, gcc_and_runtime, instrumented, run_cle
 SCRIPT = textwrap.dedent('''
     import sys
     from fmpy.fmi1 import FMICallException
-    from cosim.component import Component
+    from sprayboom.cosim.component import Component
 
     for version in (2, 3):
         with Component(f"{sys.argv[1]}/fmi{version}/Track.fmu") as c:

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from identification.excitation import (
+from sprayboom.identification.excitation import (
     Excitation,
     ExcitationError,
     band_lines,

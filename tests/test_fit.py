@@ -9,8 +9,8 @@ import numpy as np
 import pytest
 from scipy.optimize import linear_sum_assignment
 
-from reporting.identification import order_table as order_table_markdown
-from identification.fit import (
+from sprayboom.reporting.identification import order_table as order_table_markdown
+from sprayboom.identification.fit import (
     RationalFit,
     UnstableFitError,
     fit_rational,

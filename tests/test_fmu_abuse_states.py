@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 
 from tests.fmi_raw import OK, WARNING, Instance, SerializedState
-from fmubuild.build import model_inputs
+from sprayboom.fmubuild.build import model_inputs
 from tests.test_fmu_abuse import H, TARGETS, drive, fresh_reference, new, refused
 
 

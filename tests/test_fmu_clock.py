@@ -9,7 +9,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from fmubuild.harness import FmuBinary, harness_config, run_harness, sine_inputs
+from sprayboom.fmubuild.harness import FmuBinary, harness_config, run_harness, sine_inputs
 
 MODELS = ("Track", "Tractor", "BoomPlant", "BoomController")
 TARGETS = [(m, v) for m in MODELS for v in (2, 3)]

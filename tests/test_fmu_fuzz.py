@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import pytest
 
-from fmubuild.harness import FmuBinary, run_fuzzer
+from sprayboom.fmubuild.harness import FmuBinary, run_fuzzer
 
 MODELS = ("Track", "Tractor", "BoomPlant", "BoomController")
 TARGETS = [(m, v) for m in MODELS for v in (2, 3)]

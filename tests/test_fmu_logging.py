@@ -1,4 +1,4 @@
-"""FMI logging from the shared core: the categories defined once (fmubuild.log_categories) are
+"""FMI logging from the shared core: the categories defined once (sprayboom.fmubuild.log_categories) are
 those of modelDescription.xml and of SetDebugLogging, and the FMUs log their events under
 logEvents when a user turns logging on, and nothing of the kind otherwise."""
 
@@ -9,9 +9,9 @@ import math
 import fmpy
 import pytest
 
-from common.errors import FMUError
-from cosim.component import Component
-from fmubuild.log_categories import LOG_CATEGORIES
+from sprayboom.common.errors import FMUError
+from sprayboom.cosim.component import Component
+from sprayboom.fmubuild.log_categories import LOG_CATEGORIES
 
 VERSIONS = (2, 3)
 MODELS = ("BoomPlant", "BoomController", "Track", "Tractor")

@@ -11,8 +11,8 @@ import pytest
 
 from fmpy.fmi3 import fmi3IntermediateUpdateCallback, fmi3LogMessageCallback
 
-from common.errors import FMUError
-from cosim.component import Component
+from sprayboom.common.errors import FMUError
+from sprayboom.cosim.component import Component
 
 VERSIONS = (2, 3)
 

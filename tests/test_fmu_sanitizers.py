@@ -12,9 +12,9 @@ from pathlib import Path
 
 import pytest
 
-from fmubuild.build import build_all
-from fmubuild.compiler import EXTRA_CFLAGS_ENV, compiler
-from fmubuild.harness import SANITIZE_FLAGS, TOOLS, FmuBinary, compile_tool, run_fuzzer
+from sprayboom.fmubuild.build import build_all
+from sprayboom.fmubuild.compiler import EXTRA_CFLAGS_ENV, compiler
+from sprayboom.fmubuild.harness import SANITIZE_FLAGS, TOOLS, FmuBinary, compile_tool, run_fuzzer
 from tests.conftest import PREBUILT_FMUS_ENV
 from tests.sanitizers import ROOT, findings, runtime
 
@@ -75,8 +75,8 @@ def test_the_fuzzer_on_sanitized_fmus_finds_nothing_and_no_leak(sanitized, model
 @pytest.mark.parametrize("model, version", [("BoomPlant", 3), ("Track", 2)])
 def test_the_abuse_checker_on_sanitized_fmus_finds_nothing_and_no_leak(sanitized, raw_fmu, model, version, tmp_path):
     """fmu_abuse.c, the abuse subset that runs on the Windows and aarch64 builds, instrumented itself."""
-    from fmubuild.foreign import Runner
-    from fmubuild.platforms import native_platform
+    from sprayboom.fmubuild.foreign import Runner
+    from sprayboom.fmubuild.platforms import native_platform
     from tests.test_cross_platform import _abuse
 
     fmus, tools = sanitized

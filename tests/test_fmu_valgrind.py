@@ -9,8 +9,8 @@ from __future__ import annotations
 
 import pytest
 
-from fmubuild.harness import VALGRIND_MEMCHECK, FmuBinary, harness_config, run_fuzzer, run_harness, valgrind
-from models.suspension import boom_suspension
+from sprayboom.fmubuild.harness import VALGRIND_MEMCHECK, FmuBinary, harness_config, run_fuzzer, run_harness, valgrind
+from sprayboom.models.suspension import boom_suspension
 
 pytestmark = pytest.mark.slow
 OUTPUTS = ["BoomPlant.tip_left", "BoomPlant.a_right", "BoomController.u_left", "Tractor.x_mount", "Track.z_fl"]

@@ -11,11 +11,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from models.suspension import boom_suspension
-from cosim.master import simulate_system
-from cosim.ssp import read_ssp, system_structure
-from cosim.system import ComponentSpec, Connection
-from cosim.component import Component
+from sprayboom.models.suspension import boom_suspension
+from sprayboom.cosim.master import simulate_system
+from sprayboom.cosim.ssp import read_ssp, system_structure
+from sprayboom.cosim.system import ComponentSpec, Connection
+from sprayboom.cosim.component import Component
 
 HERE = Path(__file__).resolve().parent
 RENAMES = {"z_fl": "wheel_front_left", "z_fr": "wheel_front_right", "z_rl": "wheel_rear_left",

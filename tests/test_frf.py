@@ -6,13 +6,13 @@ import numpy as np
 import pytest
 from scipy import signal as sps
 
-from identification.excitation import (
+from sprayboom.identification.excitation import (
     random_phase_multisine,
     repeat_periods,
     schroeder_multisine,
     standard_excitations,
 )
-from identification.frf import (
+from sprayboom.identification.frf import (
     FRF,
     U_PAPER,
     VT_PAPER,

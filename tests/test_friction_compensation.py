@@ -9,13 +9,13 @@ import math
 import numpy as np
 import pytest
 
-from fmubuild.build import build_model
-from fmubuild.design_file import (DesignFileError, FrictionCompensation, pass_through_design, read_design_file,
+from sprayboom.fmubuild.build import build_model
+from sprayboom.fmubuild.design_file import (DesignFileError, FrictionCompensation, pass_through_design, read_design_file,
                                   write_design_file)
-from identification.deadband import identify_deadband
-from plant.parameters import default_parameters
-from plant.rig import run_experiment, through_compensator
-from plant.simulate import simulate_plant
+from sprayboom.identification.deadband import identify_deadband
+from sprayboom.plant.parameters import default_parameters
+from sprayboom.plant.rig import run_experiment, through_compensator
+from sprayboom.plant.simulate import simulate_plant
 
 
 @pytest.fixture(scope="module")
@@ -77,8 +77,8 @@ def test_the_compensation_cuts_the_tracking_error_of_a_small_sine(plant_fmu, com
 
 
 def _rods_through(plant, compensator, t, setpoints):
-    from cosim.master import simulate_system
-    from cosim.system import ComponentSpec, Connection, System
+    from sprayboom.cosim.master import simulate_system
+    from sprayboom.cosim.system import ComponentSpec, Connection, System
 
     system = System("rig", (ComponentSpec("C", compensator), ComponentSpec("P", plant)),
                     tuple(Connection(f"C.u_{s}", f"P.u_{s}") for s in ("left", "right")))

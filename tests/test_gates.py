@@ -9,11 +9,11 @@ import control as ct
 import numpy as np
 import pytest
 
-from controller.gates import MarginRule, margin_check
-from controller.mixed_sensitivity import mixed_sensitivity
-from controller.robustness import PaperRule, SpikeRule, check_paper, check_ratios, robustness_check
-from identification.fit import choose_order, degenerate_poles, fit_rational, order_table
-from identification.frf import FRF, average_frf
+from sprayboom.controller.gates import MarginRule, margin_check
+from sprayboom.controller.mixed_sensitivity import mixed_sensitivity
+from sprayboom.controller.robustness import PaperRule, SpikeRule, check_paper, check_ratios, robustness_check
+from sprayboom.identification.fit import choose_order, degenerate_poles, fit_rational, order_table
+from sprayboom.identification.frf import FRF, average_frf
 
 N_LINES = 200
 F_LINES = np.arange(1, N_LINES + 1) * 0.05  # 0.05-10 Hz

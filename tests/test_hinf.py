@@ -1,5 +1,5 @@
-"""Tests of the H-infinity synthesis (controller.weights, controller.lft, controller.loop,
-controller.mixed_sensitivity): weights, verified synthesis vs known optima, accelerometer plants."""
+"""Tests of the H-infinity synthesis (sprayboom.controller.weights, sprayboom.controller.lft, sprayboom.controller.loop,
+sprayboom.controller.mixed_sensitivity): weights, verified synthesis vs known optima, accelerometer plants."""
 
 from __future__ import annotations
 
@@ -9,12 +9,12 @@ import control as ct
 import numpy as np
 import pytest
 
-from common.errors import SynthesisError
-from controller.lft import hinf_lft
-from controller.linear_systems import PlantStructureError, origin_zero_count
-from controller.loop import loop_margins, verify
-from controller.mixed_sensitivity import ChannelSynthesis, mixed_sensitivity
-from controller.weights import sensitivity_weight
+from sprayboom.common.errors import SynthesisError
+from sprayboom.controller.lft import hinf_lft
+from sprayboom.controller.linear_systems import PlantStructureError, origin_zero_count
+from sprayboom.controller.loop import loop_margins, verify
+from sprayboom.controller.mixed_sensitivity import ChannelSynthesis, mixed_sensitivity
+from sprayboom.controller.weights import sensitivity_weight
 
 TWO_PI = 2 * math.pi
 s = ct.tf("s")

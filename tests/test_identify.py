@@ -9,11 +9,11 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from identification.identify import identify
-from plant.parameters import linear_configuration
-from plant.simulate import simulate_plant
-from reporting.files import write_json
-from reporting.identification import identification_figure, model_document
+from sprayboom.identification.identify import identify
+from sprayboom.plant.parameters import linear_configuration
+from sprayboom.plant.simulate import simulate_plant
+from sprayboom.reporting.files import write_json
+from sprayboom.reporting.identification import identification_figure, model_document
 from sprayboom.cli import main as cli_main
 
 

@@ -6,11 +6,11 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from common.errors import FMUError
-from cosim import kernel
-from cosim.master import RunStats, simulate_system
-from cosim.system import ComponentSpec, Connection, System
-from models.suspension import boom_suspension
+from sprayboom.common.errors import FMUError
+from sprayboom.cosim import kernel
+from sprayboom.cosim.master import RunStats, simulate_system
+from sprayboom.cosim.system import ComponentSpec, Connection, System
+from sprayboom.models.suspension import boom_suspension
 
 
 def assert_same_bits(a: np.ndarray, b: np.ndarray) -> None:

@@ -15,10 +15,10 @@ SCRIPT = textwrap.dedent('''
     import sys
     from pathlib import Path
     import numpy as np
-    from common.errors import FMUError
-    from cosim.master import simulate_system
-    from cosim.system import Connection, System
-    from models.suspension import boom_suspension
+    from sprayboom.common.errors import FMUError
+    from sprayboom.cosim.master import simulate_system
+    from sprayboom.cosim.system import Connection, System
+    from sprayboom.models.suspension import boom_suspension
 
     fmu_dir = Path(sys.argv[1])
     for version in (2, 3):

@@ -11,11 +11,11 @@ from pathlib import Path
 import pytest
 from fmpy.validation import validate_fmu
 
-from cosim.ssp import read_ssp
-from common.progress import Progress
+from sprayboom.cosim.ssp import read_ssp
+from sprayboom.common.progress import Progress
 from sprayboom.main_job import run_main_job
-from studies.acceptance import MonteCarloSettings
-from studies.campaign import read_campaign_spec
+from sprayboom.studies.acceptance import MonteCarloSettings
+from sprayboom.studies.campaign import read_campaign_spec
 
 pytestmark = pytest.mark.slow
 
@@ -143,8 +143,8 @@ def test_tradeoff_command_refuses_bad_betas(capsys):
 
 
 def test_tradeoff_reports_the_check_and_the_plant_for_each_beta(tmp_path, quick_settings):
-    from reporting.tradeoff import tradeoff_figure, write_tradeoff
-    from studies.tradeoff import beta_tradeoff
+    from sprayboom.reporting.tradeoff import tradeoff_figure, write_tradeoff
+    from sprayboom.studies.tradeoff import beta_tradeoff
 
     notes = []  # what the tradeoff stage shows on a terminal, from its first second on
     rows = beta_tradeoff(tmp_path, betas=(20.0,), identification=quick_settings, duration_s=40.0, variants=False,

@@ -5,11 +5,11 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from models.suspension import boom_suspension
-from common.errors import FMUError
-from cosim.master import simulate_system, stepping_order
-from common.errors import SystemDescriptionError
-from cosim.system import ComponentSpec, Connection, check_system
+from sprayboom.models.suspension import boom_suspension
+from sprayboom.common.errors import FMUError
+from sprayboom.cosim.master import simulate_system, stepping_order
+from sprayboom.common.errors import SystemDescriptionError
+from sprayboom.cosim.system import ComponentSpec, Connection, check_system
 from sprayboom.cli import main as cli_main
 
 TIPS = ["BoomPlant.tip_left", "BoomPlant.tip_right"]
@@ -48,8 +48,8 @@ def test_external_inputs_drive_inputs_and_are_interpolated(fmu):
 
 
 def test_external_inputs_from_csv_through_the_command_line(fmu, tmp_path, capsys):
-    from cosim.ssp import write_ssp
-    from cosim.system import System
+    from sprayboom.cosim.ssp import write_ssp
+    from sprayboom.cosim.system import System
 
     ssp = write_ssp(System("plant", (ComponentSpec("BoomPlant", fmu("BoomPlant", 3)),), ()), tmp_path / "p.ssp")
     (tmp_path / "u.csv").write_text('"time","BoomPlant.u_left"\n0,0\n1,0.02\n')
@@ -92,7 +92,7 @@ def test_an_fmu_error_carries_that_fmus_log(fmu_dir, tmp_path, capsys):
     with pytest.raises(FMUError, match=r"BoomPlant.*during initialization(.|\n)*d_rod = 0.05 m must be smaller "
                                        r"than d_piston = 0.04 m"):
         simulate_system(system, 1.0, 1e-3, parameters={"BoomPlant.d_rod": 0.05}, progress=False)
-    from cosim.ssp import write_ssp
+    from sprayboom.cosim.ssp import write_ssp
 
     ssp = write_ssp(system, tmp_path / "s.ssp")
     out = tmp_path / "never.csv"
@@ -149,7 +149,7 @@ def test_a_monitor_sees_every_chunk_and_ends_the_run_where_it_says(fmu_dir, engi
 
 
 def test_a_monitor_interval_off_the_step_is_refused(fmu_dir):
-    from common.errors import InputError
+    from sprayboom.common.errors import InputError
 
     system = boom_suspension(fmu_dir, 2)
     with pytest.raises(InputError, match="monitor_interval = 0.0005 s must be a multiple of step_size"):

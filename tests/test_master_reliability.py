@@ -18,13 +18,13 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from common.errors import FMUError, InputError, SystemDescriptionError
-from cosim import master
-from cosim.master import simulate_system
-from cosim.results import ArrayRecorder
-from cosim.ssp import read_ssp, write_ssp
-from cosim.system import ComponentSpec, Connection, System
-from models.suspension import boom_suspension
+from sprayboom.common.errors import FMUError, InputError, SystemDescriptionError
+from sprayboom.cosim import master
+from sprayboom.cosim.master import simulate_system
+from sprayboom.cosim.results import ArrayRecorder
+from sprayboom.cosim.ssp import read_ssp, write_ssp
+from sprayboom.cosim.system import ComponentSpec, Connection, System
+from sprayboom.models.suspension import boom_suspension
 from sprayboom.cli import main as cli_main
 
 ROOT = Path(__file__).resolve().parents[1]

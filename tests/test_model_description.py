@@ -8,17 +8,18 @@ from __future__ import annotations
 import math
 import xml.etree.ElementTree as ET
 import zipfile
+from pathlib import Path
 
 import fmpy
 import pytest
 from fmpy.fmi1 import FMICallException
 
-from common.errors import FMUError
-from cosim.component import Component
-from fmubuild.legal import LICENSE_FILE, LICENSE_IN_FMU
-from fmubuild.units import DISPLAY_UNITS
-from fmubuild.build import model_inputs
-from fmubuild.variables import VariableTableError, discover_models, parse_model_table
+from sprayboom.common.errors import FMUError
+from sprayboom.cosim.component import Component
+from sprayboom.fmubuild.legal import LICENSE_IN_FMU, license_file
+from sprayboom.fmubuild.units import DISPLAY_UNITS
+from sprayboom.fmubuild.build import model_inputs
+from sprayboom.fmubuild.variables import VariableTableError, discover_models, parse_model_table
 
 MODELS = discover_models()
 VERSIONS = (2, 3)
@@ -132,7 +133,9 @@ def test_controller_outputs_are_discrete(fmu, version):
 
 @pytest.mark.parametrize("model, version", ALL)
 def test_copyright_and_license_come_from_the_license_file(fmu, model, version):
-    text = LICENSE_FILE.read_text()
+    """The source tree's LICENSE, through the installed metadata's copy, into every FMU."""
+    text = (Path(__file__).resolve().parents[1] / "LICENSE").read_text()
+    assert license_file().read_text() == text
     with zipfile.ZipFile(fmu(model, version)) as z:
         root = ET.fromstring(z.read("modelDescription.xml"))
         shipped = z.read(LICENSE_IN_FMU).decode()
@@ -167,7 +170,7 @@ def test_bad_display_units_and_enumerations_are_refused(tmp_path):
 def test_an_enumeration_item_can_be_given_by_name(ssp_files, tmp_path, capsys):
     import re
 
-    from cosim.ssp import read_ssp
+    from sprayboom.cosim.ssp import read_ssp
     from sprayboom import cli
 
     folder = tmp_path / "ssp"

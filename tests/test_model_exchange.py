@@ -16,10 +16,10 @@ import numpy as np
 import pytest
 from fmpy import simulate_fmu
 
-from cosim.master import simulate_system
-from fmubuild.variables import load_model_table
-from models.mount_replay import replay_system
-from models.suspension import boom_suspension
+from sprayboom.cosim.master import simulate_system
+from sprayboom.fmubuild.variables import load_model_table
+from sprayboom.models.mount_replay import replay_system
+from sprayboom.models.suspension import boom_suspension
 from tests.fmi_raw import OK
 from tests.me_host import MOUNT, relative_error, run_closed_loop, table
 

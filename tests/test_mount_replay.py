@@ -1,5 +1,5 @@
 """Replaying measured mount motion: ``sprayboom simulate SSP --mount-motion FILE.csv`` and
-``models.mount_replay.replay``.
+``sprayboom.models.mount_replay.replay``.
 
 The recording here is the Tractor's x_mount and psi_mount from a run of the full system (rough
 track, 5 km/h, controller on), sampled at 200 Hz as a field logger would; the rates are left out,
@@ -18,13 +18,13 @@ import math
 import numpy as np
 import pytest
 
-from common.errors import InputError
-from cosim.master import simulate_system
-from cosim.results import write_result_csv
-from cosim.ssp import read_ssp, write_ssp
-from cosim.system import Connection
-from models.mount_replay import CUTOFF_HZ, derive_rate, read_mount_motion, replay, replay_system
-from models.suspension import boom_suspension
+from sprayboom.common.errors import InputError
+from sprayboom.cosim.master import simulate_system
+from sprayboom.cosim.results import write_result_csv
+from sprayboom.cosim.ssp import read_ssp, write_ssp
+from sprayboom.cosim.system import Connection
+from sprayboom.models.mount_replay import CUTOFF_HZ, derive_rate, read_mount_motion, replay, replay_system
+from sprayboom.models.suspension import boom_suspension
 from sprayboom import cli
 
 DURATION, STEP, EVERY = 20.0, 1e-3, 5

@@ -5,9 +5,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from plant.linear_model import linearize, modes, position_loop_damping
-from plant.parameters import default_parameters, linear_configuration
-from plant.simulate import simulate_plant
+from sprayboom.plant.linear_model import linearize, modes, position_loop_damping
+from sprayboom.plant.parameters import default_parameters, linear_configuration
+from sprayboom.plant.simulate import simulate_plant
 
 QUIET = {"noise_rms": 0.0}
 P = default_parameters()
@@ -212,8 +212,8 @@ def test_tips_move_more_than_the_mount_at_the_first_arm_mode(plant_fmu):
 
 def test_second_arm_mode_is_where_the_modal_model_puts_it():
     """The linearised second bending mode (both arms alike, seen in jolt) within 3 % of the
-    cantilever's 6.27 times the first (plant.arm_modes), with the frame on its stuck seals."""
-    from plant.linear_model import arm_modes_clamped
+    cantilever's 6.27 times the first (sprayboom.plant.arm_modes), with the frame on its stuck seals."""
+    from sprayboom.plant.linear_model import arm_modes_clamped
 
     second = next(m for m in modes(linearize()) if m.kind == "arm 2 (translation)")
     assert second.frequency_hz == pytest.approx(arm_modes_clamped(P)[1], rel=0.03)
@@ -249,7 +249,7 @@ def test_tip_response_to_a_fore_aft_mount_shake_is_the_arms_bending(plant_fmu):
 
 
 def test_linear_configuration_matches_the_linearisation(plant_fmu):
-    """Small sines on the linear configuration against plant.linear_model, within 1 %."""
+    """Small sines on the linear configuration against sprayboom.plant.linear_model, within 1 %."""
     params = linear_configuration()
     plant = linearize(params, "mean")
     t = times(30.0)

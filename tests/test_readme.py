@@ -15,7 +15,7 @@ from pathlib import Path
 
 import pytest
 
-from models.suspension import write_system_files
+from sprayboom.models.suspension import write_system_files
 
 pytestmark = pytest.mark.slow
 

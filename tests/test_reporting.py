@@ -9,10 +9,10 @@ import math
 import numpy as np
 import pytest
 
-from common.errors import InputError
-from common.tables import markdown_table
-from reporting.files import json_text, output_folder
-from reporting.validation import tips_figure
+from sprayboom.common.errors import InputError
+from sprayboom.common.tables import markdown_table
+from sprayboom.reporting.files import json_text, output_folder
+from sprayboom.reporting.validation import tips_figure
 
 
 def test_markdown_table_escapes_and_aligns():

@@ -1,4 +1,4 @@
-"""Tests of controller.robustness: the spike rule, the beta iteration, and Fig. 4 (reporting.design)."""
+"""Tests of sprayboom.controller.robustness: the spike rule, the beta iteration, and Fig. 4 (sprayboom.reporting.design)."""
 
 from __future__ import annotations
 
@@ -8,8 +8,8 @@ import control as ct
 import numpy as np
 import pytest
 
-from controller.mixed_sensitivity import mixed_sensitivity
-from controller.robustness import (
+from sprayboom.controller.mixed_sensitivity import mixed_sensitivity
+from sprayboom.controller.robustness import (
     SpikeRule,
     beta_iteration,
     check_ratios,
@@ -19,7 +19,7 @@ from controller.robustness import (
     multiplicative_error,
     robustness_check,
 )
-from reporting.design import robustness_figure
+from sprayboom.reporting.design import robustness_figure
 
 TWO_PI = 2 * math.pi
 N_LINES = 400

@@ -8,10 +8,10 @@ import numpy as np
 import pytest
 from fmpy.ssp.ssd import read_ssd
 
-from models.suspension import COMPONENTS, CONNECTIONS
-from cosim.master import simulate_system
-from cosim.ssp import read_ssp
-from common.errors import SystemDescriptionError
+from sprayboom.models.suspension import COMPONENTS, CONNECTIONS
+from sprayboom.cosim.master import simulate_system
+from sprayboom.cosim.ssp import read_ssp
+from sprayboom.common.errors import SystemDescriptionError
 
 TIPS = ["BoomPlant.tip_left", "BoomPlant.tip_right"]
 

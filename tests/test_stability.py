@@ -1,4 +1,4 @@
-"""The stability criterion (studies.stability) on constructed runs of 600 s, judged as gate (c) judges."""
+"""The stability criterion (sprayboom.studies.stability) on constructed runs of 600 s, judged as gate (c) judges."""
 
 from __future__ import annotations
 
@@ -7,7 +7,7 @@ from functools import lru_cache
 import numpy as np
 import pytest
 
-from studies.stability import (JUDGED, RULE, Limits, StabilityError, StabilityMonitor, assess_stability,
+from sprayboom.studies.stability import (JUDGED, RULE, Limits, StabilityError, StabilityMonitor, assess_stability,
                                off_reference, shortest_judged_run_s, window_rms)
 
 DT = 1e-3

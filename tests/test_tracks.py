@@ -10,8 +10,8 @@ import numpy as np
 import pytest
 from scipy import integrate
 
-from models import tracks
-from models.tracks import (BUILTIN_TRACKS, ROUGH, SMOOTH, ProfileError, TrackProfile,
+from sprayboom.models import tracks
+from sprayboom.models.tracks import (BUILTIN_TRACKS, ROUGH, SMOOTH, ProfileError, TrackProfile,
                           coherence_rho, displacement_psd, fit_slope, generate_track,
                           iso8608_class, left_right_coherence, profile_rms, read_profile_csv,
                           spectral_lines, write_profile_csv)
@@ -397,9 +397,9 @@ def test_csv_reader_matches_the_documented_format():
 
 
 def test_committed_track_resources_are_what_the_generator_writes():
-    """fmu_src/Track/resources/ is generated (python -m models.tracks); this fails when the
+    """fmu_src/Track/resources/ is generated (python -m sprayboom.models.tracks); this fails when the
     synthesis changed without regenerating them, or the files were edited by hand."""
-    from fmubuild.build import model_inputs
+    from sprayboom.fmubuild.build import model_inputs
 
     packed = model_inputs("Track").resources
     generated = tracks.builtin_resources()

@@ -6,10 +6,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from cosim.master import simulate_system
-from cosim.system import ComponentSpec, Connection, System
-from models.tracks import ROUGH, SMOOTH
-from models.tractor import default_tractor_parameters, tractor_modes
+from sprayboom.cosim.master import simulate_system
+from sprayboom.cosim.system import ComponentSpec, Connection, System
+from sprayboom.models.tracks import ROUGH, SMOOTH
+from sprayboom.models.tractor import default_tractor_parameters, tractor_modes
 
 VERSIONS = (2, 3)
 P = default_tractor_parameters()

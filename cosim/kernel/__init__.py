@@ -3,7 +3,7 @@
 Python prepares everything (the FMUs, the signal vector, the calls of one step, the recording
 buffer) and hands the kernel a table of :class:`Operation` structures; the kernel makes those
 calls step after step through the function pointers of the libraries fmpy has loaded, so a
-step costs the FMUs' own work and a few nanoseconds per call. :mod:`cosim.master` builds the
+step costs the FMUs' own work and a few nanoseconds per call. :mod:`sprayboom.cosim.master` builds the
 table and runs it in chunks.
 
 The library is compiled with the system C compiler on first use into a cache folder named by
@@ -24,8 +24,8 @@ import tempfile
 from functools import lru_cache
 from pathlib import Path
 
-from common.ccompiler import EXTRA_CFLAGS_ENV, NO_COMPILER, extra_flags, find_c_compiler, fmi_headers_dir
-from common.errors import FMUError
+from sprayboom.common.ccompiler import EXTRA_CFLAGS_ENV, NO_COMPILER, extra_flags, find_c_compiler, fmi_headers_dir
+from sprayboom.common.errors import FMUError
 
 SOURCE = Path(__file__).with_name("step_loop.c")
 #: -ffp-contract=off: the kernel's arithmetic must round as the Python loop's does (no FMA).

@@ -23,7 +23,7 @@
 
 enum { SB_SET = 0, SB_GATHER = 1, SB_STEP = 2, SB_GET = 3 };
 
-/* One operation; the layout is mirrored by cosim.kernel.Operation (ctypes). */
+/* One operation; the layout is mirrored by sprayboom.cosim.kernel.Operation (ctypes). */
 typedef struct {
     int32_t kind;          /* SB_SET, SB_GATHER, SB_STEP or SB_GET */
     int32_t fmi_version;   /* 2 or 3 */
@@ -78,7 +78,7 @@ static int apply(const sb_op *op, const double *signals, double t, double h) {
                                                         &terminate, &early, &last);
             }
     }
-    return 5; /* an unknown kind cannot come from cosim.kernel; refuse rather than guess */
+    return 5; /* an unknown kind cannot come from sprayboom.cosim.kernel; refuse rather than guess */
 }
 
 /* Steps k_first .. k_end - 1 from t_k = start + h * k.

@@ -4,7 +4,7 @@
  *
  * VARIABLES: one line per variable, "VR KIND CAUSALITY COUNT LOW HIGH" with KIND r/i/e/b/s (e: an
  * Enumeration), CAUSALITY p(arameter)/i(nput)/o(utput), LOW HIGH the range of an Integer or
- * Enumeration (0 0 otherwise; written from modelDescription.xml by fmubuild.harness). Sequence
+ * Enumeration (0 0 otherwise; written from modelDescription.xml by sprayboom.fmubuild.harness). Sequence
  * k (FIRST <= k < FIRST + N) is a pure function of (SEED, k): instantiate (now and then with a
  * wrong token or without resources), 1 to 40 calls drawn from the whole API with good, bad and
  * extreme arguments (wrong modes, NaN/inf/huge/subnormal values and steps, unknown value
