@@ -19,8 +19,9 @@ The CSVs follow the rules: a header of quoted names (the modelDescription's), ti
 number literals, below 1 MB. The platform folder is ``linux64`` for both versions (the rules'
 name; FMI 3 calls the binary folder inside the FMU ``x86_64-linux``).
 
-:func:`validate_export` runs fmpy's validator of vendor repositories on the layout (it checks
-FMI 1.0 and 2.0 folders only, so the 3.0 folders are given to its per-FMU check directly), and
+:func:`validate_export` runs fmpy's validator of vendor repositories on the layout (files, model
+descriptions and CSVs; it simulates nothing; it checks FMI 1.0 and 2.0 folders only, so the 3.0
+folders are given to its per-FMU check directly), and
 :func:`simulate_from_inputs` is the import: our master runs a folder's FMU from its
 ``_in.csv`` with the ``_ref.opt`` settings, for fmpy's ``validate_result``
 (:func:`check_against_reference`).

@@ -182,7 +182,8 @@ def cross_check_command(args: argparse.Namespace) -> int:
                      "passed" if problem is None else problem])
     if not args.quiet:
         print(markdown_table(["model", "FMI", "folder", "re-simulated from _in.csv vs _ref.csv"], rows, "llll"))
-    print(f"fmpy's cross-check validator: {count} FMUs, {len(problems)} problems"
+    print(f"fmpy's cross-check validator (the layout's files, model descriptions and CSVs; it simulates nothing): "
+          f"{count} FMUs, {len(problems)} problems"
           + "".join(f"\n  {p}" for p in problems))
     print(f"wrote {args.out / 'fmus'} ({time.perf_counter() - start:.1f} s)")
     return 0 if not problems and all(r[-1] == "passed" for r in rows) else 1
@@ -242,15 +243,14 @@ def tradeoff_command(args: argparse.Namespace) -> int:
 
 
 def dose_command(args: argparse.Namespace) -> int:
+    from sprayboom.api import dose
     from sprayboom.reporting.dose import write_dose
     from sprayboom.reporting.files import output_folder
-    from sprayboom.studies.dose import DoseSettings, analyse_dose, read_result
 
-    settings = DoseSettings(nozzle_spacing_m=args.nozzle_spacing, height_m=args.height, fan_angle_deg=args.angle,
-                            **({"settle_s": args.settle} if args.settle is not None else {}))
-    analysis = analyse_dose(read_result(args.result), args.speed, settings, source=str(args.result))
+    analysis = dose(args.result, args.speed, nozzle_spacing_m=args.nozzle_spacing, height_m=args.height,
+                    fan_angle_deg=args.angle, settle_s=args.settle)
     paths = write_dose(analysis, output_folder(args.out))
-    m, d = analysis.metrics, analysis.deposit
+    m, d, settings = analysis.metrics, analysis.deposit, analysis.settings
     print(f"dose of {args.result} at {args.speed:g} m/s ({settings.n_nozzles} nozzles every "
           f"{settings.nozzle_spacing_m:g} m, {d.intended_l_ha:.0f} l/ha intended), {m.evaluated_m:.1f} m of track:")
     print(f"  longitudinal CV {100 * m.cv_longitudinal:.2f} % (lanes {100 * min(m.cv_lanes):.2f}-"
