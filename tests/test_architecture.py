@@ -197,3 +197,47 @@ def test_the_readme_layout_table_matches_the_tree():
     folders = {p.name for p in ROOT.iterdir() if (p / "__init__.py").is_file()} | {"fmu_src/common", "benchmarks",
                                                                                    "docs", "build_fmu.py"}
     assert folders <= listed, f"missing from the README layout table: {sorted(folders - listed)}"
+
+
+def _renamer():
+    """tools/rename_to_namespace.py (a script, not a package), loaded from its file."""
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location("rename_to_namespace", ROOT / "tools" / "rename_to_namespace.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def test_no_file_names_a_module_outside_the_namespace():
+    """Docstrings, comments, strings and the README name modules as sprayboom.x too: the rename
+    script finds nothing left to rename (after a merge it lists what came in with old names)."""
+    renamer, rename = _renamer().Renamer(), []
+    for path in _renamer().tracked_files():
+        # the script and this test hold old names on purpose
+        if path.is_file() and path.name not in ("rename_to_namespace.py", "test_architecture.py"):
+            new = renamer.file(path)
+            if new is not None and new != path.read_text(encoding="utf-8"):
+                rename.append(str(path.relative_to(ROOT)))
+    assert not rename, f"old module names in {rename}: run python tools/rename_to_namespace.py"
+
+
+def test_the_rename_touches_imports_and_module_names_only():
+    renamer = _renamer().Renamer()
+    source = ('"""See :mod:`studies.campaign` and :func:`cosim.master.simulate_system`; python -m models.tracks."""\n'
+              "from plant.rig import run_experiment\n"
+              "import common.errors\n"
+              "from sprayboom.plant import rig\n"
+              "p = plant.parameters  # an attribute; in a comment common.errors is the module\n"
+              "text = f\"{plant.parameters} and plant.simulate\"\n"
+              "raise ValueError(p) from common\n")
+    assert renamer.python(source) == (
+        '"""See :mod:`sprayboom.studies.campaign` and :func:`sprayboom.cosim.master.simulate_system`; '
+        'python -m sprayboom.models.tracks."""\n'
+        "from sprayboom.plant.rig import run_experiment\n"
+        "import sprayboom.common.errors\n"
+        "from sprayboom.plant import rig\n"
+        "p = plant.parameters  # an attribute; in a comment sprayboom.common.errors is the module\n"
+        "text = f\"{plant.parameters} and sprayboom.plant.simulate\"\n"
+        "raise ValueError(p) from common\n")
+    assert renamer.python(renamer.python(source)) == renamer.python(source)  # idempotent

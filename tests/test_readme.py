@@ -51,8 +51,10 @@ def test_the_readme_examples_run_as_written(fmu_dir, tmp_path):
     shutil.copy(results / "fmus" / "fmi2" / "BoomSuspension.ssp", results / "BoomSuspension.ssp")
     shutil.copy(ROOT / "fmu_src" / "BoomController" / "default_design.json", results / "design.json")
     shutil.copytree(ROOT / "examples", tmp_path / "examples")
-    env = {**os.environ, "PATH": f"{Path(sys.executable).parent}{os.pathsep}{os.environ['PATH']}",
-           "PYTHONPATH": str(ROOT)}
+    # the installed package only: nothing on the path points into the tree, where a folder's bare
+    # name (``common``) would import
+    env = {**{k: v for k, v in os.environ.items() if k != "PYTHONPATH"},
+           "PATH": f"{Path(sys.executable).parent}{os.pathsep}{os.environ['PATH']}"}
     for kind, code in examples():
         argv = [sys.executable, "-c", code] if kind == "python" else ["bash", "-c", code]
         done = subprocess.run(argv, cwd=tmp_path, env=env, capture_output=True, text=True, timeout=600)
