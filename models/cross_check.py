@@ -142,8 +142,9 @@ def _readme(model: str, fmi_version: int, fmu: Path, input_names: Sequence[str],
 
         `{model}_ref.opt` gives the settings. RelTol is required by the cross-check rules only: the FMU
         integrates with its own fixed internal step inside each doStep. At StepSize an importer reproduces the
-        reference to rounding; fmpy's cross-check driver, which picks a 16 ms step for 10 s, stays within the
-        rules' band too.
+        reference to rounding. Step at StepSize: a coarser step (fmpy's cross-check driver picks 16 ms for
+        10 s) holds the inputs over several of BoomController's 1 ms samples, so BoomController, and
+        BoomPlant driven by its output, then leave the rules' band; Track and Tractor stay within it.
 
         The FMU passes fmpy's validation and fmu-manipulation-toolbox's checker; it ships its C sources
         (sources/) so that it can be rebuilt on another platform. Licence: {md.license or 'see the FMU'}.

@@ -83,20 +83,28 @@ def test_our_master_reimports_every_reference(export):
             mine = np.interp(ref["time"], result["time"], result[name])
             np.testing.assert_allclose(mine, ref[name], rtol=0, atol=1e-12 * max(1.0, np.abs(ref[name]).max()))
     # The rules' band is generous (10 % of the signal's range around the reference, widened by a
-    # running min/max over 2 % of the run): a tip 30 % too large still passes it, hence the exact
-    # comparison above. It is not blind: a tip of the opposite sign fails it.
+    # running min/max over 2 % of the run): a tip 20 % too large still passes it (measured: 30 %
+    # does not), hence the exact comparison above. It is not blind: a tip of the opposite sign fails it.
     plant = next(e for e in exported if e.model == "BoomPlant")
     result = simulate_from_inputs(plant.folder)
-    result["tip_left"] *= 1.3
+    result["tip_left"] *= 1.2
     assert check_against_reference(plant.folder, result) is None
     result["tip_left"] *= -1
     assert "tip_left" in check_against_reference(plant.folder, result)
 
 
+#: Models whose reference an importer stepping coarser than the reference's step does not
+#: reproduce: the controller samples every 1 ms on its grid, and a 16 ms step holds its inputs over
+#: 16 samples; the plant, driven by the controller's output, then moves otherwise.
+SAMPLED = ("BoomController", "BoomPlant")
+
+
 def test_fmpy_as_importer_reproduces_the_references(export):
     """As fmpy's cross-check driver runs an FMU (its simulate_fmu with the input CSV, step and
     stop time of the _ref.opt; for co-simulation it then steps at its output interval, 16 ms
-    here), and at the reference's step."""
+    here), and at the reference's step. At the reference's step every FMU reproduces it; at
+    16 ms the track and the tractor do, and the sampled controller and the plant it drives do
+    not (the ReadMe says to step at StepSize), as the check shows."""
     _, exported = export
     for e in exported:
         opts = read_ref_opt_file(str(e.options))
@@ -106,7 +114,11 @@ def test_fmpy_as_importer_reproduces_the_references(export):
             result = fmpy.simulate_fmu(str(e.fmu), validate=False, step_size=opts["StepSize"],
                                        stop_time=opts["StopTime"], input=inputs, output=list(ref.dtype.names[1:]),
                                        output_interval=interval)
-            assert check_against_reference(e.folder, result) is None, (e.folder, interval)
+            problem = check_against_reference(e.folder, result)
+            if interval is None and e.model in SAMPLED:
+                assert problem is not None and "outside epsilon band" in problem, (e.folder, interval)
+            else:
+                assert problem is None, (e.folder, interval)
 
 
 def test_the_command_writes_and_checks_the_export(fmu_dir, tmp_path, capsys):

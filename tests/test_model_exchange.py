@@ -169,8 +169,16 @@ def test_boom_plant_as_model_exchange_converges_to_co_simulation(fmu, rough_run)
 def test_closed_loop_as_model_exchange_agrees_with_co_simulation(fmu, fmu_dir, rough_run):
     """BoomPlant integrated by CVode and BoomController at its time events (tests/me_host.py)
     against our master's closed loop at 1 ms on the same mount motion (the plant's sub-step 20 us,
-    converged), 2 s: tips within 2 % of their RMS. Over 20 s: 0.5 %, while the default 0.2 ms
-    sub-step is itself 2.9-3.3 % off (README, Model Exchange)."""
+    converged), 2 s: the tips' RMS agree within 2 %.
+
+    The trajectories themselves agree less closely with the shipped controller, which acts (its
+    predecessor hardly did, and the loops then agreed within 0.5 % over 20 s): 3.1 / 1.2 % of the
+    tip RMS over 2 s, 3.3 / 3.2 % over 20 s, where the RMS agree within 1.4-1.5 %. The two hosts
+    differ by a sample in when the controller sees the accelerometers (the master's Gauss-Seidel
+    order hands it the plant's output at the end of the step), and the loop, which feeds back the
+    accelerations of seals that stick and slip, carries such differences on; co-simulation at the
+    default 0.2 ms sub-step differs from its converged self by 10 % of the tip RMS over 2 s
+    (README, Model Exchange)."""
     time, signals = rough_run
     stop = 2.0
     mount = {n: signals[n] for n in MOUNT}
@@ -181,7 +189,11 @@ def test_closed_loop_as_model_exchange_agrees_with_co_simulation(fmu, fmu_dir, r
     me = run_closed_loop(fmu("BoomPlant", 2), fmu("BoomController", 2), time, mount, stop)
     assert me.time_events == round(stop / 1e-3)  # one per sample instant
     for n in ("tip_left", "tip_right"):
-        assert relative_error(cs[f"BoomPlant.{n}"], cs["time"], me.time, me.values[n]) < 0.02, n
+        rms_cs = float(np.sqrt(np.mean(cs[f"BoomPlant.{n}"] ** 2)))
+        rms_me = float(np.sqrt(np.mean(np.interp(cs["time"], me.time, me.values[n]) ** 2)))
+        assert abs(rms_me - rms_cs) < 0.02 * rms_cs, (n, rms_me, rms_cs)
+        # the trajectories: within the loop's own sensitivity (module docstring)
+        assert relative_error(cs[f"BoomPlant.{n}"], cs["time"], me.time, me.values[n]) < 0.1, n
 
 
 # ---------------------------------------------------------------------------------------------
