@@ -282,6 +282,25 @@ def samples(run: ToolRun) -> np.ndarray:
     return np.array(rows, dtype=float)
 
 
+def host_clock_runs(exe: Path, binary: FmuBinary, component: str, n_steps: int, record_every: int,
+                    step: float = 1e-3) -> dict[str, np.ndarray]:
+    """One FMU alone in the harness, once with a host clock that multiplies (t = k h) and once with
+    one that adds up (t += h), the same sine inputs (:func:`sine_inputs`, from the step count):
+    ``{"multiply": samples, "accumulate": samples, "outputs": names}``, the samples as
+    :func:`samples` gives them (every Real output, every ``record_every`` steps)."""
+    outputs = [n for n, v in binary.variables.items() if v.causality == "output" and v.kind == "real"]
+    out: dict[str, np.ndarray] = {"outputs": np.array(outputs)}
+    for clock in ("multiply", "accumulate"):
+        config = harness_config({component: binary}, {}, [], sine_inputs(component, binary),
+                                [f"{component}.{n}" for n in outputs], step, n_steps, clock=clock,
+                                record_every=record_every)
+        run = run_harness(exe, config, timeout=600)
+        if run.returncode != 0:
+            raise BuildError(f"{component} with the {clock} clock: {run.stderr[-2000:]}")
+        out[clock] = samples(run)
+    return out
+
+
 def fuzz_variables(binary: FmuBinary) -> str:
     """The fuzzer's variable list: "VR KIND CAUSALITY COUNT LOW HIGH" per line (kind and causality
     by their first letter; LOW HIGH: the range of an Integer or Enumeration (of an Enumeration its

@@ -424,8 +424,9 @@ class Instance:
 
 
 _HEADER = struct.Struct("<8sII64sIIIIIIIIQ")  # SerializedHeader in fmu_src/common/fmu_state.c
-# time, start_time, input_time, sample_wait, initialized, outputs_valid, samples_done (FmuSnapshot)
-_SNAPSHOT = struct.Struct("<dddd??6xd")
+# time, start_time, input_time, sample_wait, initialized, outputs_valid, samples_done, elapsed, elapsed_lo
+# (FmuSnapshot)
+_SNAPSHOT = struct.Struct("<dddd??6xddd")
 
 
 @dataclass
@@ -466,7 +467,8 @@ class SerializedState:
         raise KeyError(name)
 
     def core(self) -> dict[str, Any]:
-        names = ("time", "start_time", "input_time", "sample_wait", "initialized", "outputs_valid", "samples_done")
+        names = ("time", "start_time", "input_time", "sample_wait", "initialized", "outputs_valid", "samples_done",
+                 "elapsed", "elapsed_lo")
         return dict(zip(names, _SNAPSHOT.unpack_from(self.data, self.snapshot_offset)))
 
     def set_core(self, **fields) -> None:

@@ -192,6 +192,9 @@ def _crafted(target, base: SerializedState | None = None) -> dict[str, tuple[byt
     for wait in (math.nan, -1.0, 7.0, math.inf):
         add(f"sample wait {wait}", "next sample instant",
             lambda s, w=wait: s.set_core(sample_wait=w))
+    for field, value in (("elapsed", math.nan), ("elapsed", -1e-3), ("elapsed", 1e6), ("elapsed_lo", 1.0),
+                         ("elapsed_lo", math.inf)):
+        add(f"clock {field} {value}", "the FMU's clock", lambda s, f=field, x=value: s.set_core(**{f: x}))
     var_base = base.region("variables")[0]
     for name, (offset, vtype, count, capacity) in offsets.items():
         where = var_base + offset

@@ -1,7 +1,8 @@
 """Long runs in the C harness with a host clock that multiplies (t = k h) and one that
 accumulates (t += h). The accumulated clock drifts from k h by about 1e-10 s after 10^5 steps of
 1 ms and by 5e-5 s after a day (the FMUs used to fail after 13.55 h, issue 10 item 5); the FMUs
-follow the host's clock, and a sampled model keeps one sample per step of Ts on either.
+follow the host's communication points and index what they sample on their own clock, so that
+the two clocks give the same samples. benchmarks/host_clocks.py prints the differences.
 benchmarks/fmu_24h.py runs the full day. Also: the harness sets an Enumeration parameter."""
 
 from __future__ import annotations
@@ -9,33 +10,31 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from fmubuild.harness import FmuBinary, harness_config, run_harness, sine_inputs
+from fmubuild.harness import FmuBinary, harness_config, host_clock_runs, run_harness
 
 MODELS = ("Track", "Tractor", "BoomPlant", "BoomController")
 TARGETS = [(m, v) for m in MODELS for v in (2, 3)]
-STEPS = 200_000
-
-
-def finals(run) -> np.ndarray:
-    out = run.report["output"]
-    return np.array([float(x.split()[2]) for x in (out if isinstance(out, list) else [out])])
+STEPS = 100_000
+RECORD_EVERY = 5
 
 
 @pytest.mark.parametrize("model, version", TARGETS, ids=[f"{m}-fmi{v}" for m, v in TARGETS])
-def test_both_host_clocks_run_and_agree(fmu, c_tools, tmp_path, model, version):
-    binary = FmuBinary.unpack(fmu(model, version), tmp_path / "fmu")
-    outputs = [f"{model}.{n}" for n, v in binary.variables.items() if v.causality == "output" and v.kind == "real"]
-    runs = {}
-    for clock in ("multiply", "accumulate"):
-        config = harness_config({model: binary}, {}, [], sine_inputs(model, binary), outputs, 1e-3, STEPS,
-                                clock=clock)
-        runs[clock] = run_harness(c_tools["fmu_harness"], config, timeout=300)
-        assert runs[clock].returncode == 0, runs[clock].stderr
-    t_mul, t_acc = runs["multiply"].report["time_s"], runs["accumulate"].report["time_s"]
-    assert t_mul == 200.0 and t_acc != t_mul  # the host clocks did part
-    # the sine inputs, and what depends on absolute time, see the clocks' difference (1e-10 s),
-    # no more: a sampled model that lost one step on one clock would differ by about 1e-2
-    np.testing.assert_allclose(finals(runs["multiply"]), finals(runs["accumulate"]), rtol=1e-6, atol=1e-10)
+def test_both_host_clocks_give_the_same_outputs(fmu, c_tools, tmp_path, model, version):
+    """10^5 steps of 1 ms, the same inputs (from the step count), every output every 5 steps. The
+    FMUs index what they sample (BoomPlant's noise, Track's profile, BoomController's instants) on
+    their own clock, the host's step sizes summed exactly, so that only the mechanics, whose
+    sub-steps start at the host's time, see the clocks' 1e-10 s: Track and BoomController give the
+    same bits, Tractor and BoomPlant agree to round-off, 4e-12 of an output's range at most (before, BoomPlant drew other noise samples
+    from step 11620 on: 0.1 m/s2 on the accelerometers)."""
+    runs = host_clock_runs(c_tools["fmu_harness"], FmuBinary.unpack(fmu(model, version), tmp_path / "fmu"), model,
+                           STEPS, RECORD_EVERY)
+    assert runs["multiply"].shape == (STEPS // RECORD_EVERY, runs["outputs"].size + 1)
+    scale = np.abs(runs["multiply"][:, 1:]).max(axis=0)
+    difference = np.abs(runs["multiply"][:, 1:] - runs["accumulate"][:, 1:]).max(axis=0)
+    if model in ("Track", "BoomController"):
+        assert difference.max() == 0.0, dict(zip(runs["outputs"], difference))
+    else:
+        assert (difference <= 1e-10 * scale).all(), dict(zip(runs["outputs"], difference / scale))
 
 
 @pytest.mark.parametrize("version", (2, 3))

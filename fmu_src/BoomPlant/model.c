@@ -395,15 +395,6 @@ static double gaussian(uint64_t seed, uint64_t channel, uint64_t index) {
     return sqrt(-2.0 * log(u1)) * cos(2.0 * FMU_PI * u2);
 }
 
-/* Index of the noise sample at time t: a whole number of periods, reduced modulo 2^53 so that it
- * converts to an integer whatever t (the noise then repeats, after 285 years at 1 kHz). */
-static uint64_t noise_index(const ModelVariables *p, double t, double start) {
-    double k = floor((t - start) / p->noise_period + 1e-9);
-    if (!(k >= 0.0)) return 0;
-    k = fmod(k, 9007199254740992.0);
-    return (uint64_t)k;
-}
-
 /* The accelerometers (before noise and range) from the state derivatives. */
 static void accelerometers(const Instance *inst, const double dxdt[], double a[2]) {
     const ModelVariables *p = &inst->d.v;
@@ -429,7 +420,7 @@ static void outputs(Instance *inst) {
     accelerometers(inst, dxdt, a);
     double a_left = a[LEFT], a_right = a[RIGHT];
     if (p->noise_rms > 0.0) {
-        const uint64_t k = noise_index(p, inst->d.time, inst->d.start_time);
+        const uint64_t k = fmu_period_index(inst, p->noise_period); /* the FMU's clock: the host's makes no difference */
         a_left += p->noise_rms * gaussian((uint64_t)p->noise_seed, 0, k);
         a_right += p->noise_rms * gaussian((uint64_t)p->noise_seed, 1, k);
     }

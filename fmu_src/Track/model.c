@@ -324,7 +324,7 @@ static void outputs(Instance *inst) {
     const void *data = fmu_cache_data(inst, NULL);
     if (!data) return; /* not reached: an initialized Track always has its profile */
     const Profile p = profile_view(data);
-    const double d = v->speed * (inst->d.time - inst->d.start_time);
+    const double d = v->speed * fmu_model_time(inst);
     v->distance = d;
     elevation(inst, &p, d, &v->z_fl, &v->z_fr);
     elevation(inst, &p, d - v->wheelbase, &v->z_rl, &v->z_rr);
@@ -337,7 +337,7 @@ static FmuStatus end_step(Instance *inst) {
     const Profile p = profile_view(data);
     const ModelVariables *v = &inst->d.v;
     const double first = p.rows[0], end = p.rows[3 * (p.n - 1)], length = end - first;
-    const double d = v->speed * (inst->d.time - inst->d.start_time); /* front axle */
+    const double d = v->speed * fmu_model_time(inst); /* front axle */
     const double laps = floor((d - first) / length);
     if (!(laps > (double)inst->d.s.lap)) return FMU_OK;
     const bool first_end = inst->d.s.lap == 0;

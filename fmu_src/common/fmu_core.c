@@ -212,6 +212,7 @@ FmuStatus ensure_initialized(Instance *inst) {
     inst->d.sample_wait = 0.0; /* the first sample instant is the start */
     inst->d.samples_done = 0.0;
     inst->d.input_time = inst->d.time;
+    inst->d.elapsed = inst->d.elapsed_lo = 0.0;
     inst->d.initialized = true;
     return FMU_OK;
 }
@@ -280,6 +281,13 @@ bool sampled(void) { return model_hooks.sample_period && model_hooks.sample; }
  * small number, so this holds at any time of the run. */
 double sample_tolerance(double period) { return FMU_SAMPLE_RTOL * period; }
 
+/* Model Exchange: a time the FMU takes as a communication point (time_tolerance) is also at the
+ * sample instant it is that close to, whatever the host's clock. */
+double event_tolerance(double period, double t) {
+    const double a = sample_tolerance(period), b = time_tolerance(t);
+    return a > b ? a : b;
+}
+
 double next_sample_time(const Instance *inst) {
     return inst->d.start_time + inst->d.samples_done * model_hooks.sample_period(inst);
 }
@@ -288,8 +296,29 @@ bool fmu_sample_due(const Instance *inst) {
     if (!sampled()) return false;
     if (inst->model_exchange) /* the update runs at the event; between events the outputs hold */
         return (inst->mode & (MODE_INIT | MODE_EVENT)) &&
-               inst->d.time >= next_sample_time(inst) - sample_tolerance(model_hooks.sample_period(inst));
+               inst->d.time >= next_sample_time(inst) - event_tolerance(model_hooks.sample_period(inst), inst->d.time);
     return fabs(inst->d.sample_wait) <= sample_tolerance(model_hooks.sample_period(inst));
+}
+
+/* elapsed + h, exactly: Knuth's two-sum gives the rounding error of the sum, which the low part
+ * keeps, so that elapsed is the exact sum rounded once (k steps of h give the double nearest k h,
+ * which is what a multiplying host computes) however many steps were made. */
+static void add_elapsed(FmuSnapshot *d, double h) {
+    const double s = d->elapsed + h, b = s - d->elapsed;
+    const double error = (d->elapsed - (s - b)) + (h - b);
+    const double lo = d->elapsed_lo + error, hi = s + lo;
+    d->elapsed_lo = lo - (hi - s);
+    d->elapsed = hi;
+}
+
+double fmu_model_time(const Instance *inst) {
+    return inst->model_exchange ? inst->d.time - inst->d.start_time : inst->d.elapsed;
+}
+
+uint64_t fmu_period_index(const Instance *inst, double period) {
+    double k = floor(fmu_model_time(inst) / period + FMU_SAMPLE_RTOL);
+    if (!(k >= 0.0)) return 0;
+    return (uint64_t)fmod(k, 9007199254740992.0);
 }
 
 /* Number of RK4 sub-steps for a step h, as a double so that it cannot overflow. */
@@ -377,6 +406,7 @@ FmuStatus fmu_do_step(Instance *inst, const char *function, double current_time,
         }
     }
     inst->d.time = t_end;
+    add_elapsed(&inst->d, h);
     inst->d.outputs_valid = false;
     return model_hooks.end_step ? model_hooks.end_step(inst) : FMU_OK;
 }

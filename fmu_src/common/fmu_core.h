@@ -61,6 +61,10 @@ typedef struct {
     bool outputs_valid;      /* outputs are up to date with state and inputs */
     double samples_done;     /* sample instants run since the start (Model Exchange: the next one is
                               * at start_time + samples_done Ts, from a count, not a sum) */
+    double elapsed, elapsed_lo; /* [s] co-simulation: the host's step sizes summed exactly since the start
+                              * (a compensated sum, rounded once in elapsed): the FMU's own clock, which
+                              * gives the same value whether the host multiplies (t = k h) or adds up
+                              * (t += h) its communication points; 0 in Model Exchange */
     ModelVariables v;        /* all FMI-visible variables */
     double x[FMU_STATE_ALLOC]; /* continuous states */
     ModelState s;            /* model-specific internal state */
@@ -151,6 +155,14 @@ FmuStatus fmu_exit_initialization(Instance *inst);
 FmuStatus fmu_terminate(Instance *inst);
 FmuStatus fmu_reset(Instance *inst);
 FmuStatus fmu_do_step(Instance *inst, const char *function, double current_time, double step_size);
+/* Time since the start [s] on the FMU's own clock, what time-indexed quantities (noise samples,
+ * profile lookups) use: co-simulation, the step sizes summed exactly (d.elapsed), so that results do
+ * not depend on how the host forms its communication points; Model Exchange, the time the host set. */
+double fmu_model_time(const Instance *inst);
+/* Index of the period of length `period` [s] that the model time lies in, counted from the start:
+ * floor(model time / period) with a tolerance of FMU_SAMPLE_RTOL periods (a time on the grid is
+ * in the period it starts), reduced modulo 2^53 so that it converts to an integer whatever the time. */
+uint64_t fmu_period_index(const Instance *inst, double period);
 /* True when the current time is a sample instant whose update has not run yet (Model Exchange:
  * in initialization and event mode only; in continuous-time mode the outputs hold). */
 bool fmu_sample_due(const Instance *inst);

@@ -31,6 +31,7 @@ FmuStatus ensure_initialized(Instance *inst);
 /* Sampled models: the period's tolerance, and the ME time of the next sample instant. */
 bool sampled(void);
 double sample_tolerance(double period);
+double event_tolerance(double period, double t);
 double next_sample_time(const Instance *inst);
 
 /* Variables (fmu_values.c). */

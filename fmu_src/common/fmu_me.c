@@ -205,7 +205,7 @@ FmuStatus fmu_me_enter_continuous_mode(Instance *inst) {
 FmuStatus fmu_me_update_discrete_states(Instance *inst, const char *function, FmuEventInfo *info) {
     memset(info, 0, sizeof(*info));
     if (sampled()) {
-        const double period = model_hooks.sample_period(inst), tol = sample_tolerance(period);
+        const double period = model_hooks.sample_period(inst), tol = event_tolerance(period, inst->d.time);
         const double behind = (inst->d.time - next_sample_time(inst)) / period;
         if (behind > FMU_MAX_SUBSTEPS) {
             fmu_error(inst, "%s: t = %g s is %.3g sample instants of Ts = %g s past the last event; at most %.0f run "

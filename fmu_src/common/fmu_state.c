@@ -57,7 +57,7 @@ typedef struct {
 } SerializedHeader;
 
 static const char SERIAL_MAGIC[8] = "SPRBOOM";
-enum { SERIAL_FORMAT = 3 }; /* 3: Model Exchange modes and samples_done */
+enum { SERIAL_FORMAT = 4 }; /* 3: Model Exchange modes and samples_done; 4: the FMU's clock (elapsed) */
 
 /* The live state of this instance that `state` points to; NULL (logged) for anything else,
  * found by comparing pointers, never by reading what the argument points to. */
@@ -299,6 +299,20 @@ static const char *sample_problem(const Instance *view, char *why, size_t size) 
     return why;
 }
 
+/* The FMU's clock: a finite sum >= 0 with its low part below its last place, as far from the host's
+ * time as a host that adds up a billion steps can drift (co-simulation); 0 in Model Exchange. */
+static const char *clock_problem(const Instance *view, char *why, size_t size) {
+    const FmuSnapshot *d = &view->d;
+    const double e = d->elapsed, lo = d->elapsed_lo;
+    bool ok = isfinite(e) && isfinite(lo) && e >= 0.0 && fabs(lo) <= e * 0x1p-52;
+    if (ok && view->model_exchange) ok = e == 0.0 && lo == 0.0;
+    if (ok && !view->model_exchange) ok = fabs(d->time - d->start_time - e) <= 1e-6 * e + time_tolerance(d->time);
+    if (ok) return NULL;
+    snprintf(why, size, "the FMU's clock, %.17g s (+ %g s) since the start, does not fit its time %.17g s (start %.17g s)",
+             e, lo, d->time, d->start_time);
+    return why;
+}
+
 FmuStatus fmu_deserialize(Instance *inst, const char *function, const char *buffer, size_t size, void **state) {
     if (!buffer || !state) {
         fmu_error(inst, "%s: NULL buffer or FMU state argument", function);
@@ -348,6 +362,7 @@ FmuStatus fmu_deserialize(Instance *inst, const char *function, const char *buff
     const char *problem = interface_problem(inst, saved_mode);
     if (!problem) problem = snapshot_problem(&view->d, (FmuMode)saved_mode, why, sizeof(why));
     if (!problem) problem = sample_problem(view, why, sizeof(why));
+    if (!problem) problem = clock_problem(view, why, sizeof(why));
     if (!problem && model_hooks.check_state && !model_hooks.check_state(&view->d, why, sizeof(why))) problem = why;
     if (!problem && cache_size > 0) {
         if (!model_hooks.check_cache) {

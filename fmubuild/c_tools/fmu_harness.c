@@ -8,7 +8,8 @@
  *   param ID real|int|enum|bool VR VALUE     set in initialization mode (enum: an Enumeration,
  *                                            by its value; FMI 2 Integer, FMI 3 Int64 access)
  *   connect FROM_ID FROM_VR TO_ID TO_VR      Real output to Real input, before each step of TO_ID
- *   sine ID VR AMPLITUDE FREQUENCY_HZ        an input driven by AMPLITUDE sin(2 pi f t)
+ *   sine ID VR AMPLITUDE FREQUENCY_HZ        an input driven by AMPLITUDE sin(2 pi f k h) at step k
+ *                                            (from the step count: the same inputs on either clock)
  *   output ID VR                             a Real printed at the end
  *   run STEP N_STEPS multiply|accumulate [START]   the host clock: start + k h, or t += h
  *   states EVERY                             every EVERY steps, each FMU's state is taken,
@@ -187,7 +188,7 @@ static void state_round_trip(int i) {
     CHECK(i, h_free_state(inst, &copy), "freeFMUState");
 }
 
-static void step_all(double t, double h) {
+static void step_all(double t, double h, double t_inputs) {
     for (int i = 0; i < cfg.n_fmus; i++) {
         for (int l = 0; l < cfg.n_links; l++) {
             const Link *link = &cfg.links[l];
@@ -199,7 +200,7 @@ static void step_all(double t, double h) {
         for (int s = 0; s < cfg.n_sines; s++) {
             const Sine *sine = &cfg.sines[s];
             if (sine->fmu != i) continue;
-            const double value = sine->amplitude * sin(2.0 * 3.14159265358979323846 * sine->frequency * (t - cfg.start));
+            const double value = sine->amplitude * sin(2.0 * 3.14159265358979323846 * sine->frequency * t_inputs);
             CHECK(i, h_set_real(&insts[i], &sine->vr, 1, &value, 1), "set input");
         }
         CHECK(i, h_do_step(&insts[i], t, h), "doStep");
@@ -220,7 +221,7 @@ static double run(long n_steps) {
     double t_acc = cfg.start, t = cfg.start;
     for (long k = 0; k < n_steps; k++) {
         t = cfg.accumulate ? t_acc : cfg.start + (double)k * cfg.step;
-        step_all(t, cfg.step);
+        step_all(t, cfg.step, (double)k * cfg.step);
         t_acc += cfg.step;
         if (cfg.record_every > 0 && (k + 1) % cfg.record_every == 0) record(k + 1);
         if (cfg.states_every > 0 && (k + 1) % cfg.states_every == 0)
