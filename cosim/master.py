@@ -61,7 +61,7 @@ from cosim import kernel
 from cosim.component import Component, RealPort
 from cosim.inputs import InputTable, input_table
 from cosim.results import ArrayRecorder, CsvRecorder, StreamedResult, write_result_csv
-from cosim.system import System, check_system
+from cosim.system import System, check_system, connection_map
 from cosim.variables import FmuVariable
 
 SCHEMES = ("gauss-seidel", "jacobi")
@@ -278,7 +278,8 @@ def plan_run(system: System, variables: Mapping[str, Mapping[str, FmuVariable]],
 
     sources: dict[str, list[tuple[str, int, float, float]]] = {c.name: [] for c in system.components}
     for conn in system.connections:
-        sources[conn.target_component].append((conn.target_variable, slot[conn.source], conn.factor, conn.offset))
+        sources[conn.target_component].append((conn.target_variable, slot[conn.source],
+                                               *connection_map(system, conn, variables)))
     for name in inputs.names:
         comp, var = name.split(".", 1)
         sources[comp].append((var, slot[f"external:{name}"], 1.0, 0.0))

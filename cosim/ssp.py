@@ -28,7 +28,8 @@ from typing import Any, Mapping
 
 from common.errors import InputError, SystemDescriptionError
 from common.values import parse_value, value_kind
-from cosim.system import ComponentSpec, Connection, System
+from cosim.system import ComponentSpec, Connection, System, connection_map
+from cosim.units import BASE_UNITS, Unit, connection_transform, convert, fmu_units
 from cosim.variables import FmuVariable, describe_fmu
 
 NS = {
@@ -43,7 +44,6 @@ OSP_ANNOTATION = "com.opensimulationplatform"
 FMU_TYPE = "application/x-fmu-sharedlibrary"
 #: The name of the parameter set of every component the writer writes (module docstring).
 PARAMETER_SET = "initialValues"
-_BASE_UNIT = ("kg", "m", "s", "A", "K", "mol", "cd", "rad")
 _SSC_TYPES = {"Real": "Real", "Float64": "Real", "Integer": "Integer", "Int32": "Integer",
               "Boolean": "Boolean", "String": "String", "Enumeration": "Integer"}
 
@@ -82,7 +82,7 @@ def system_structure(system: System, sources: dict[str, str]) -> str:
         variables = description.variables
         for u in description.model_description.unitDefinitions:
             if u.baseUnit is not None:
-                units[u.name] = {k: getattr(u.baseUnit, k) for k in _BASE_UNIT if getattr(u.baseUnit, k)}
+                units[u.name] = {k: getattr(u.baseUnit, k) for k in BASE_UNITS if getattr(u.baseUnit, k)}
                 units[u.name].update({k: getattr(u.baseUnit, k) for k, default in (("factor", 1.0), ("offset", 0.0))
                                       if getattr(u.baseUnit, k) not in (None, default)})
         element = ET.SubElement(elements, _q("ssd", "Component"), name=comp.name, type=FMU_TYPE,
@@ -105,12 +105,23 @@ def system_structure(system: System, sources: dict[str, str]) -> str:
                     raise SystemDescriptionError(f"component {comp.name} has no parameter {name!r}")
                 _parameter_element(parameters, name, value, variables[name].unit)
     connections = ET.SubElement(ssd_system, _q("ssd", "Connections")) if system.connections else None
+    variables = {comp.name: describe_fmu(comp.fmu).variables for comp in system.components}
     for conn in system.connections:
         c = ET.SubElement(connections, _q("ssd", "Connection"), startElement=conn.source_component,
                           startConnector=conn.source_variable, endElement=conn.target_component,
                           endConnector=conn.target_variable)
-        if conn.factor != 1.0 or conn.offset != 0.0:
-            ET.SubElement(c, _q("ssc", "LinearTransformation"), factor=repr(conn.factor), offset=repr(conn.offset))
+        # What the master applies, written so that every reader applies the same: where the
+        # connectors' units differ, the whole of it as the transformation with unit conversion
+        # suppressed (a reader that converts units converts nothing more, one that does not
+        # applies the same factor); otherwise the transformation alone.
+        factor, offset = connection_map(system, conn, variables)
+        ends = (variables[conn.source_component][conn.source_variable].unit,
+                variables[conn.target_component][conn.target_variable].unit)
+        converts = bool(ends[0] and ends[1] and ends[0] != ends[1])
+        if converts:
+            c.set("suppressUnitConversion", "true")
+        if factor != 1.0 or offset != 0.0 or converts:
+            ET.SubElement(c, _q("ssc", "LinearTransformation"), factor=repr(factor), offset=repr(offset))
     if units:
         ssd_units = ET.SubElement(root, _q("ssd", "Units"))
         for name, exponents in sorted(units.items()):
@@ -147,15 +158,6 @@ def write_ssp(system: System, path: str | Path) -> Path:
 
 
 @dataclass(frozen=True)
-class _Unit:
-    """A unit as SSP and FMI define it: SI base exponents, value_SI = factor * value + offset."""
-
-    exponents: tuple[int, ...]
-    factor: float = 1.0
-    offset: float = 0.0
-
-
-@dataclass(frozen=True)
 class _RawParameter:
     """A parameter value as the file gives it, before it is typed by its variable."""
 
@@ -164,56 +166,25 @@ class _RawParameter:
     text: str
     unit: str | None
     where: str  # file (and line) for messages
-    units: Mapping[str, _Unit]  # the unit definitions of the file that gave it
+    units: Mapping[str, Unit]  # the unit definitions of the file that gave it
 
 
-def _units(parent: ET.Element | None, where: str) -> dict[str, _Unit]:
+def _units(parent: ET.Element | None, where: str) -> dict[str, Unit]:
     """The ``ssc:Unit`` definitions under ``parent`` (an ssd:Units or ssv:Units element)."""
     units = {}
     for u in [] if parent is None else parent.findall("ssc:Unit", NS):
         base = u.find("ssc:BaseUnit", NS)
         try:
-            exponents = tuple(int(base.get(k, 0)) if base is not None else 0 for k in _BASE_UNIT)
+            exponents = tuple(int(base.get(k, 0)) if base is not None else 0 for k in BASE_UNITS)
             factor = float(base.get("factor", 1.0)) if base is not None else 1.0
             offset = float(base.get("offset", 0.0)) if base is not None else 0.0
         except ValueError as exc:
             raise SystemDescriptionError(f"{where}: unit {u.get('name')!r}: {exc}") from None
-        units[u.get("name")] = _Unit(exponents, factor, offset)
+        units[u.get("name")] = Unit(exponents, factor, offset)
     return units
 
 
-def _fmu_units(fmu: Path) -> dict[str, _Unit]:
-    units = {}
-    for u in describe_fmu(fmu).model_description.unitDefinitions:
-        b = u.baseUnit
-        if b is not None:
-            units[u.name] = _Unit(tuple(int(getattr(b, k) or 0) for k in _BASE_UNIT), float(b.factor or 1.0),
-                                  float(b.offset or 0.0))
-    return units
-
-
-def _in_unit(value: float, unit: str, target: str | None, given: Mapping[str, _Unit], known: Mapping[str, _Unit],
-             where: str) -> float:
-    """``value`` in ``unit`` converted to the variable's unit ``target`` through the unit
-    definitions (those of the file first, then ``known``: the SSD's and the FMU's); refused
-    where a definition is missing or the two units measure different things."""
-    if unit == target:
-        return value
-    if target is None:
-        raise SystemDescriptionError(f"{where}: the value is given in {unit!r} but the variable declares no unit, "
-                                     "so it cannot be converted; give it without a unit")
-    source, goal = given.get(unit) or known.get(unit), known.get(target) or given.get(target)
-    for name, definition in ((unit, source), (target, goal)):
-        if definition is None:
-            raise SystemDescriptionError(f"{where}: unit {name!r} has no definition (ssc:Unit with a BaseUnit) in "
-                                         f"the system file or the FMU, so {unit!r} cannot be converted to {target!r}")
-    if source.exponents != goal.exponents:
-        raise SystemDescriptionError(f"{where}: unit {unit!r} cannot be converted to the variable's {target!r} "
-                                     "(different base units)")
-    return ((source.factor * value + source.offset) - goal.offset) / goal.factor
-
-
-def _raw_parameters(root: ET.Element, where: str, units: Mapping[str, _Unit]) -> list[_RawParameter]:
+def _raw_parameters(root: ET.Element, where: str, units: Mapping[str, Unit]) -> list[_RawParameter]:
     out = []
     for p in root.findall("ssv:Parameters/ssv:Parameter", NS):
         name = p.get("name")
@@ -232,7 +203,7 @@ def _raw_parameters(root: ET.Element, where: str, units: Mapping[str, _Unit]) ->
 
 
 def _typed_parameter(raw: _RawParameter, component: str, variables: Mapping[str, FmuVariable],
-                     known_units: Mapping[str, _Unit]) -> Any:
+                     known_units: Mapping[str, Unit]) -> Any:
     """A file's parameter value read by :func:`common.values.parse_value` against its variable's
     type (``<ssv:String value="false">`` for a Boolean is False; a Real 1.5 for an Integer is
     refused), in the variable's unit."""
@@ -247,7 +218,13 @@ def _typed_parameter(raw: _RawParameter, component: str, variables: Mapping[str,
     if raw.unit:
         if value_kind(v.type) != "Float64":
             raise SystemDescriptionError(f"{where}: a unit ({raw.unit!r}) is given for a {v.type} variable")
-        value = _in_unit(value, raw.unit, v.unit, raw.units, known_units, where)
+        if v.unit is None:
+            raise SystemDescriptionError(f"{where}: the value is given in {raw.unit!r} but the variable declares no "
+                                         "unit, so it cannot be converted; give it without a unit")
+        # the value's unit as the file that gives it defines it, the variable's as the SSD or the FMU does
+        definitions = {raw.unit: raw.units.get(raw.unit) or known_units.get(raw.unit),
+                       v.unit: known_units.get(v.unit) or raw.units.get(v.unit)}
+        value = convert(value, raw.unit, v.unit, {u: d for u, d in definitions.items() if d}, where)
     return value
 
 
@@ -284,6 +261,78 @@ def _extracted(path: Path) -> Path:
     except zipfile.BadZipFile as exc:
         raise SystemDescriptionError(f"{path} is not an SSP archive (zip): {exc}") from exc
     return folder
+
+
+@dataclass(frozen=True)
+class _End:
+    """What a connection needs of a component: its variables, its FMU's units and the units its
+    SSD connectors declare."""
+
+    fmu: Path
+    variables: Mapping[str, FmuVariable]
+    units: Mapping[str, Unit]
+    connector_units: Mapping[str, str]
+
+
+def _connector_units(component: ET.Element) -> dict[str, str]:
+    """Connector name -> the unit its ``ssc:Real`` declares (connectors without one left out)."""
+    out = {}
+    for connector in component.findall("ssd:Connectors/ssd:Connector", NS):
+        real = connector.find("ssc:Real", NS)
+        if real is not None and real.get("unit"):
+            out[connector.get("name")] = real.get("unit")
+    return out
+
+
+def _end_unit(end: _End, variable: str, ssd_units: Mapping[str, Unit], where: str) -> tuple[str | None, Unit | None]:
+    """The unit of a connection's end and its definition: the SSD connector's unit (defined in the
+    SSD's Units, else the FMU's), or without one the FMU variable's (defined by the FMU, else the
+    SSD: SystemStructureCommon.xsd, ssc:Real's ``unit``)."""
+    declared = end.variables[variable].unit if variable in end.variables else None
+    connector = end.connector_units.get(variable)
+    if connector and declared and connector != declared:
+        raise SystemDescriptionError(f"{where}: connector {variable} declares unit {connector!r} but its FMU "
+                                     f"variable has unit {declared!r}")
+    if connector:
+        return connector, ssd_units.get(connector) or end.units.get(connector)
+    return declared, (end.units.get(declared) or ssd_units.get(declared)) if declared else None
+
+
+def _connection(c: ET.Element, ssd: str, ssd_units: Mapping[str, Unit], ends: Mapping[str, _End]) -> Connection:
+    """A connection as SSP 1.0 means it: the source's unit converted into the target's, then the
+    linear transformation; the transformation alone with ``suppressUnitConversion="true"``. The
+    result carries the factor and offset that do both, with unit conversion suppressed, so that
+    the master applies exactly what the file says (SSD connector units included)."""
+    start, end, start_connector, end_connector = (c.get("startElement"), c.get("endElement"),
+                                                  c.get("startConnector"), c.get("endConnector"))
+    where = f"{ssd}: connection {start}.{start_connector} -> {end}.{end_connector}"
+    if not start or not end:
+        raise SystemDescriptionError(f"{where}: touches the system boundary; only component-to-component "
+                                     "connections are supported")
+    for element in (start, end):
+        if element not in ends:
+            raise SystemDescriptionError(f"{where}: there is no component {element!r}")
+    factor, offset = 1.0, 0.0
+    linear = c.find("ssc:LinearTransformation", NS)
+    if linear is not None:
+        try:
+            factor, offset = float(linear.get("factor", 1.0)), float(linear.get("offset", 0.0))
+        except ValueError as exc:
+            raise SystemDescriptionError(f"{where}: linear transformation: {exc}") from None
+    for kind in ("Boolean", "Integer", "Enumeration"):
+        if c.find(f"ssc:{kind}MappingTransformation", NS) is not None:
+            raise SystemDescriptionError(
+                f"{where}: ssc:{kind}MappingTransformation maps {kind} values, but this master connects Real "
+                "variables only (a mapping table cannot apply to a Real, and a Real connection takes a "
+                "LinearTransformation)")
+    suppress = c.get("suppressUnitConversion", "false").strip() in ("true", "1")
+    (source_unit, source_def), (target_unit, target_def) = (
+        _end_unit(ends[start], start_connector, ssd_units, where), _end_unit(ends[end], end_connector, ssd_units, where))
+    definitions = {u: d for u, d in ((source_unit, source_def), (target_unit, target_def)) if u and d}
+    factor, offset = connection_transform(factor, offset, suppress, source_unit, target_unit, definitions, where)
+    converts = bool(source_unit and target_unit and source_unit != target_unit)
+    return Connection(f"{start}.{start_connector}", f"{end}.{end_connector}", factor, offset,
+                      suppress_unit_conversion=suppress or converts)
 
 
 def read_ssp(path: str | Path, validate: bool = True, allow_outside: bool = False) -> System:
@@ -333,7 +382,7 @@ def read_ssp(path: str | Path, validate: bool = True, allow_outside: bool = Fals
         if system_el.find(unsupported, NS) is not None:
             raise SystemDescriptionError(f"{ssd}: {what} are not supported by this master")
     ssd_units = _units(root.find("ssd:Units", NS), str(ssd))
-    components = []
+    components, ends = [], {}
     for c in system_el.findall("ssd:Elements/ssd:Component", NS):
         cname, source = c.get("name"), c.get("source")
         if not source:
@@ -361,28 +410,12 @@ def read_ssp(path: str | Path, validate: bool = True, allow_outside: bool = Fals
                 raw += _raw_parameters(inline, f"{ssd}: component {cname}",
                                        {**ssd_units, **_units(inline.find("ssv:Units", NS), str(ssd))})
         variables = describe_fmu(fmu).variables
-        known = {**ssd_units, **_fmu_units(fmu)}
+        known = {**ssd_units, **fmu_units(fmu)}
         parameters = {p.name: _typed_parameter(p, cname, variables, known) for p in raw}
         components.append(ComponentSpec(cname, fmu, parameters))
-    connections = []
-    for c in system_el.findall("ssd:Connections/ssd:Connection", NS):
-        start, end = c.get("startElement"), c.get("endElement")
-        if not start or not end:
-            raise SystemDescriptionError(f"{ssd}: connection {c.get('startConnector')} -> {c.get('endConnector')} "
-                                         "touches the system boundary; only component-to-component connections "
-                                         "are supported")
-        factor, offset = 1.0, 0.0
-        linear = c.find("ssc:LinearTransformation", NS)
-        if linear is not None:
-            try:
-                factor, offset = float(linear.get("factor", 1.0)), float(linear.get("offset", 0.0))
-            except ValueError as exc:
-                raise SystemDescriptionError(f"{ssd}: connection {start}.{c.get('startConnector')}: linear "
-                                             f"transformation: {exc}") from None
-        elif len(c) and c[0].tag.endswith("MappingTransformation"):
-            raise SystemDescriptionError(f"{ssd}: mapping transformations on connections are not supported")
-        connections.append(Connection(f"{start}.{c.get('startConnector')}", f"{end}.{c.get('endConnector')}",
-                                      factor, offset))
+        ends[cname] = _End(fmu, variables, fmu_units(fmu), _connector_units(c))
+    connections = [_connection(c, str(ssd), ssd_units, ends)
+                   for c in system_el.findall("ssd:Connections/ssd:Connection", NS)]
     stop_time = step_size = None
     experiment = root.find("ssd:DefaultExperiment", NS)
     if experiment is not None:

@@ -14,6 +14,7 @@ from typing import Any, Mapping
 
 from common.errors import SystemDescriptionError
 from common.values import parse_value
+from cosim.units import connection_transform, fmu_units
 from cosim.variables import FmuVariable, describe_fmu
 
 
@@ -28,12 +29,21 @@ class ComponentSpec:
 
 @dataclass(frozen=True)
 class Connection:
-    """``target = factor * source + offset``; names are ``Component.variable``."""
+    """A connection with SSP 1.0's semantics; names are ``Component.variable``.
+
+    The source's value is converted from its unit into the target's (the FMUs' unit definitions;
+    units of different base units are refused), then ``target = factor * value + offset`` (the
+    linear transformation) applies on top. With ``suppress_unit_conversion`` the transformation
+    applies instead of the conversion (``target = factor * source + offset``), as
+    ``suppressUnitConversion="true"`` does in an SSP file. :func:`connection_map` gives the
+    resulting factor and offset.
+    """
 
     source: str
     target: str
     factor: float = 1.0
     offset: float = 0.0
+    suppress_unit_conversion: bool = False
 
     def __post_init__(self) -> None:
         for name in (self.source, self.target):
@@ -95,13 +105,32 @@ class System:
             comp, var = name.split(".", 1)
             return f"{comp}.{rename.get(var, var)}" if comp == spec.name else name
 
-        conns = tuple(Connection(end(c.source), end(c.target), c.factor, c.offset) for c in self.connections)
+        conns = tuple(Connection(end(c.source), end(c.target), c.factor, c.offset, c.suppress_unit_conversion)
+                      for c in self.connections)
         return System(self.name, comps, conns, self.step_size, self.stop_time)
 
 
 def model_variables(fmu: Path) -> dict[str, FmuVariable]:
     """The variables of an FMU by name, read from its modelDescription.xml."""
     return describe_fmu(fmu).variables
+
+
+def connection_map(system: System, conn: Connection,
+                   variables: Mapping[str, Mapping[str, FmuVariable]]) -> tuple[float, float]:
+    """(factor, offset) with ``target = factor * source + offset`` for ``conn``: the conversion
+    between the two ends' declared units (each FMU's unit definitions), then the connection's
+    linear transformation (see :class:`Connection`). SystemDescriptionError naming the connection
+    where the units cannot convert."""
+    source = variables[conn.source_component][conn.source_variable]
+    target = variables[conn.target_component][conn.target_variable]
+    own = {end: fmu_units(system.component(end).fmu) for end in (conn.source_component, conn.target_component)}
+    definitions = {}
+    for unit, first, second in ((source.unit, conn.source_component, conn.target_component),
+                                (target.unit, conn.target_component, conn.source_component)):
+        if unit and (unit in own[first] or unit in own[second]):
+            definitions[unit] = own[first].get(unit) or own[second][unit]
+    return connection_transform(conn.factor, conn.offset, conn.suppress_unit_conversion, source.unit, target.unit,
+                                definitions, f"connection {conn.source} -> {conn.target}")
 
 
 def check_system(system: System) -> dict[str, dict[str, FmuVariable]]:
@@ -111,8 +140,8 @@ def check_system(system: System) -> dict[str, dict[str, FmuVariable]]:
     ------
     SystemDescriptionError
         for a missing FMU file, duplicate component, unknown component or variable, a
-        connection into a non-input or from a non-output, an input driven twice, or a unit
-        mismatch (declared units must be equal unless the connection converts with factor/offset).
+        connection into a non-input or from a non-output, an input driven twice, or declared units
+        that do not convert into each other (:func:`connection_map`).
     """
     names = [c.name for c in system.components]
     duplicates = {n for n in names if names.count(n) > 1}
@@ -146,13 +175,8 @@ def check_system(system: System) -> dict[str, dict[str, FmuVariable]]:
         if conn.target in driven:
             raise SystemDescriptionError(f"input {conn.target} is driven twice: by {driven[conn.target]} and {conn.source}")
         driven[conn.target] = conn.source
-        converted = conn.factor != 1.0 or conn.offset != 0.0
-        # Only two declared, different units are a mismatch: an FMU that declares none cannot be checked.
-        if source.unit and target.unit and source.unit != target.unit and not converted:
-            raise SystemDescriptionError(f"connection {conn.source} -> {conn.target}: unit mismatch, "
-                                         f"{source.unit} into {target.unit} (give a linear transformation "
-                                         "to convert)")
         if source.type not in ("Real", "Float64") or target.type not in ("Real", "Float64"):
             raise SystemDescriptionError(f"connection {conn.source} -> {conn.target}: only real variables can be "
                                          f"connected ({source.type} -> {target.type})")
+        connection_map(system, conn, variables)  # units that convert (an end without a unit is not checked)
     return variables

@@ -79,12 +79,22 @@ def test_unknown_component_or_variable_in_a_connection_is_named(fmu_dir):
                                   system.connections + (Connection("BoomController.u_right", "BoomPlant.u_left"),)))
 
 
-def test_a_unit_mismatch_on_a_connection_is_named(fmu_dir):
+def test_units_of_different_base_units_are_refused_naming_the_connection(fmu_dir):
+    """m/s cannot convert into m (SSP 1.0 converts only units of equal base-unit exponents), with a
+    linear transformation or without; suppressing unit conversion lets the transformation through."""
     system = boom_suspension(fmu_dir, 2)
-    wrong = tuple(Connection("Tractor.v_mount", "BoomPlant.x_mount") if c.target == "BoomPlant.x_mount"
-                  else c for c in system.connections)
-    with pytest.raises(SystemDescriptionError, match="Tractor.v_mount -> BoomPlant.x_mount: unit mismatch, m/s into m"):
-        simulate_system(type(system)(system.name, system.components, wrong), 1.0, 1e-3, progress=False)
+    for factor in (1.0, 0.5):
+        wrong = tuple(Connection("Tractor.v_mount", "BoomPlant.x_mount", factor) if c.target == "BoomPlant.x_mount"
+                      else c for c in system.connections)
+        with pytest.raises(SystemDescriptionError, match=r"connection Tractor.v_mount -> BoomPlant.x_mount: unit "
+                                                         r"'m/s' \(m s-1\) cannot be converted to 'm' \(m\): "
+                                                         "different base units"):
+            simulate_system(type(system)(system.name, system.components, wrong), 1.0, 1e-3, progress=False)
+    meant = tuple(Connection("Tractor.v_mount", "BoomPlant.x_mount", 0.5, suppress_unit_conversion=True)
+                  if c.target == "BoomPlant.x_mount" else c for c in system.connections)
+    r = simulate_system(type(system)(system.name, system.components, meant), 0.01, 1e-3, progress=False,
+                        outputs=["Tractor.v_mount", "BoomPlant.x_mount"])
+    np.testing.assert_array_equal(r["BoomPlant.x_mount"][1:], 0.5 * r["Tractor.v_mount"][1:])
 
 
 def test_an_fmu_error_carries_that_fmus_log(fmu_dir, tmp_path, capsys):

@@ -218,7 +218,7 @@ def test_ssp_values_are_typed_by_their_variable_and_converted_by_their_unit(fmu,
     with pytest.raises(SystemDescriptionError, match="parameter Track.speed: unit 'mph' has no definition"):
         read_ssp(folder, validate=False)
     folder = _hand_written(tmp_path / "d", fmu, _inline(_p("speed", "Real", "5", "kg")), KMH)
-    with pytest.raises(SystemDescriptionError, match="unit 'kg' cannot be converted to the variable's 'm/s'"):
+    with pytest.raises(SystemDescriptionError, match=r"unit 'kg' \(kg\) cannot be converted to 'm/s' \(m s-1\): different base units"):
         read_ssp(folder, validate=False)
     folder = _hand_written(tmp_path / "e", fmu, _inline(_p("repeat", "Boolean", "maybe")))
     with pytest.raises(SystemDescriptionError, match="Track.repeat = 'maybe' is not a valid Boolean value: give true "
@@ -247,7 +247,8 @@ def test_set_values_on_the_command_line_go_through_the_same_parser(ssp_files, tm
 def test_a_feedthrough_self_loop_is_refused_like_a_loop_between_components(fmu_dir):
     s = boom_suspension(fmu_dir, 2)
     loop = System(s.name, s.components, tuple(c for c in s.connections if c.target != "BoomController.a_right")
-                  + (Connection("BoomController.u_left", "BoomController.a_right", 10.0),))
+                  + (Connection("BoomController.u_left", "BoomController.a_right", 10.0,
+                                              suppress_unit_conversion=True),))
     with pytest.raises(SystemDescriptionError, match=r"algebraic loop between BoomController(.|\n)*"
                                                      r"BoomController.u_left -> BoomController.a_right"):
         simulate_system(loop, 0.1, 1e-3, progress=False)
