@@ -32,8 +32,7 @@ class ForeignTractor3(Fmi3Slave):
 
     def enter_initialization_mode(self):
         self.inner = InnerTractor(self.resources, self.instance_name)
-        self.inner.start(self.start_time)
-        self._refresh()
+        self.inner.start(self.start_time)  # outputs once the host has set the inputs (set_float64)
 
     def set_float64(self, vrs, values):
         super().set_float64(vrs, values)
