@@ -66,6 +66,7 @@ from cosim.variables import FmuVariable
 
 SCHEMES = ("gauss-seidel", "jacobi")
 ENGINES = ("auto", "c", "python")
+CLOCKS = ("multiply", "accumulate")
 #: Wall time one chunk aims at [s]: progress and Ctrl-C are this responsive.
 CHUNK_SECONDS = 0.25
 
@@ -198,6 +199,9 @@ class RunPlan:
     time_arg: ctypes.c_double
     start_time: float
     step_size: float
+    #: None: the communication points are start + h k; else the host adds up its time (t += h)
+    #: in this value, which holds the next step's time (a check that the FMUs do not mind)
+    clock: ctypes.c_double | None = None
 
     @property
     def actions(self) -> list[Action]:
@@ -340,9 +344,13 @@ class PythonLoop:
         plan = self.plan
         signals, actions, record = plan.signals, plan.actions, plan.record_index
         offset, t_arg, start, h = plan.external_offset, plan.time_arg, plan.start_time, plan.step_size
-        r = 0
+        r, clock = 0, plan.clock
         for k in range(k_first, k_end):
-            t_arg.value = start + h * k
+            if clock is None:
+                t_arg.value = start + h * k
+            else:
+                t_arg.value = clock.value
+                clock.value += h
             if external is not None:
                 signals[offset:] = external[k - k_first]
             for fn, args in actions:
@@ -396,7 +404,8 @@ class KernelLoop:
             None if external is None else external.ctypes.data, plan.external_offset,
             0 if external is None else external.shape[1], every, plan.record_index.ctypes.data,
             plan.record_index.size, rows.ctypes.data,
-            None if self.profile_ns is None else self.profile_ns.ctypes.data, ctypes.byref(self.failure))
+            None if self.profile_ns is None else self.profile_ns.ctypes.data, ctypes.byref(self.failure),
+            None if plan.clock is None else ctypes.byref(plan.clock))
         if stopped:
             f = self.failure
             plan.raise_for(plan.calls[f.op], f.status, f" at t = {plan.step_time(f.step):.9g} s")
@@ -491,7 +500,7 @@ def simulate_system(system: System, stop_time: float | None = None, step_size: f
                     parameters: Mapping[str, Any] | None = None, progress: bool | None = None,
                     logging_on: bool = False, output: str | Path | None = None, engine: str = "auto",
                     stats: RunStats | None = None, monitor: Monitor | None = None,
-                    monitor_interval: float | None = None) -> np.ndarray | StreamedResult:
+                    monitor_interval: float | None = None, clock: str = "multiply") -> np.ndarray | StreamedResult:
     """Run a system at a fixed communication step.
 
     Parameters
@@ -518,6 +527,9 @@ def simulate_system(system: System, stop_time: float | None = None, step_size: f
         and returns True to end the run there: the result then stops at that chunk's last row
     monitor_interval : with a monitor, the chunks' length [s] (a multiple of the step; default:
         as without one, about a quarter of a second of wall time)
+    clock : how the communication points are formed: ``"multiply"`` (t = start + k h, the
+        default) or ``"accumulate"`` (t += h, as other masters do), to show that the FMUs give the
+        same results either way; rows are stamped start + k h in both
 
     Returns
     -------
@@ -531,6 +543,8 @@ def simulate_system(system: System, stop_time: float | None = None, step_size: f
     """
     if scheme not in SCHEMES:
         raise InputError(f"scheme must be one of {SCHEMES}, not {scheme!r}")
+    if clock not in CLOCKS:
+        raise InputError(f"clock must be one of {CLOCKS}, not {clock!r}")
     if parameters:
         system = system.with_parameters(parameters)
     stop_time = system.stop_time if stop_time is None else stop_time
@@ -563,6 +577,8 @@ def simulate_system(system: System, stop_time: float | None = None, step_size: f
     try:
         began = time.perf_counter()
         plan = plan_run(system, variables, order, scheme, outputs, table, start_time, step_size, logging_on)
+        if clock == "accumulate":
+            plan.clock = ctypes.c_double(start_time)
         try:
             loaded = time.perf_counter()
             initialize_plan(plan, system, start_time, stop_time)
@@ -590,5 +606,5 @@ def simulate_system(system: System, stop_time: float | None = None, step_size: f
     return recorder.finish()
 
 
-__all__ = ["SCHEMES", "ENGINES", "RunPlan", "RunStats", "StepCall", "PythonLoop", "KernelLoop", "plan_run",
+__all__ = ["SCHEMES", "ENGINES", "CLOCKS", "RunPlan", "RunStats", "StepCall", "PythonLoop", "KernelLoop", "plan_run",
            "initialize_plan", "run_plan", "simulate_system", "stepping_order", "timer_cost_ns", "write_result_csv"]

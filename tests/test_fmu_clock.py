@@ -10,7 +10,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from cosim.master import simulate_system
 from fmubuild.harness import FmuBinary, harness_config, host_clock_runs, run_harness
+from models.suspension import boom_suspension
 
 MODELS = ("Track", "Tractor", "BoomPlant", "BoomController")
 TARGETS = [(m, v) for m in MODELS for v in (2, 3)]
@@ -54,3 +56,27 @@ def test_the_harness_sets_an_enumeration_by_value_or_item_name(fmu, c_tools, tmp
     assert outside.returncode == 2
     setter = "fmi2SetInteger" if version == 2 else "fmi3SetInt64"
     assert f"set parameter returned 3: {setter}: track = 3 is outside its range [0, 2]" in outside.stderr
+
+
+CLOSED_LOOP = ["Track.z_fl", "Tractor.x_mount", "BoomPlant.a_left", "BoomPlant.a_right", "BoomPlant.tip_left",
+               "BoomPlant.tip_right", "BoomPlant.rod_left", "BoomController.u_left", "BoomController.u_right"]
+
+
+@pytest.mark.parametrize("version", (2, 3))
+def test_the_closed_loop_in_our_master_is_the_same_on_both_clocks(fmu_dir, version):
+    """10^5 steps of 1 ms, controller on: the master's communication points t = k h against t += h
+    (1e-10 s apart at the end). Before, the accelerometers drew other noise samples from 11.6 s on
+    and the tips parted by 3e-5 m (cofmupy adds up its time); now every signal agrees to round-off.
+    The Python loop adds up its time as the C kernel does (bit for bit)."""
+    system = boom_suspension(fmu_dir, version)
+    runs = {clock: simulate_system(system, 100.0, 1e-3, outputs=CLOSED_LOOP, output_interval=0.01, clock=clock,
+                                   progress=False) for clock in ("multiply", "accumulate")}
+    for name in CLOSED_LOOP:
+        scale = np.abs(runs["multiply"][name]).max()
+        assert scale > 0, name
+        assert np.abs(runs["accumulate"][name] - runs["multiply"][name]).max() <= 1e-9 * scale, name
+    short = simulate_system(system, 0.5, 1e-3, outputs=CLOSED_LOOP, clock="accumulate", engine="python",
+                            progress=False)
+    kernel = simulate_system(system, 0.5, 1e-3, outputs=CLOSED_LOOP, clock="accumulate", engine="c", progress=False)
+    for name in CLOSED_LOOP:
+        np.testing.assert_array_equal(short[name], kernel[name], err_msg=name)

@@ -114,7 +114,7 @@ def _load(path: str) -> ctypes.CDLL:
     lib.sb_run.argtypes = [ctypes.POINTER(Operation), ctypes.c_int64, ctypes.c_void_p, ctypes.c_double,
                            ctypes.c_double, ctypes.c_int64, ctypes.c_int64, ctypes.c_void_p, ctypes.c_int64,
                            ctypes.c_int64, ctypes.c_int64, ctypes.c_void_p, ctypes.c_int64, ctypes.c_void_p,
-                           ctypes.c_void_p, ctypes.POINTER(Failure)]
+                           ctypes.c_void_p, ctypes.POINTER(Failure), ctypes.POINTER(ctypes.c_double)]
     lib.sb_timer_cost_ns.restype = ctypes.c_int64
     lib.sb_timer_cost_ns.argtypes = [ctypes.c_int64]
     return lib

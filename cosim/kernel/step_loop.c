@@ -90,14 +90,17 @@ static int apply(const sb_op *op, const double *signals, double t, double h) {
  *            (k + 1) % every == 0, rows in order
  * profile_ns NULL, or one counter per operation: the nanoseconds spent in it are added
  * failure    filled when an operation returns Discard, Error or Fatal (status > 1)
+ * clock      NULL, or a host clock that adds up its time: each step is made at *clock, which
+ *            then grows by h (t += h, as other masters do; the FMUs must not mind)
  * Returns 0 when all steps were made, 1 on a failure (the step's later operations not made). */
 SB_EXPORT int sb_run(const sb_op *ops, int64_t n_ops, double *signals, double start, double h, int64_t k_first,
                      int64_t k_end, const double *external, int64_t external_offset, int64_t n_external,
                      int64_t every, const int64_t *record_index, int64_t n_record, double *record,
-                     int64_t *profile_ns, sb_failure *failure) {
+                     int64_t *profile_ns, sb_failure *failure, double *clock) {
     double *row = record;
     for (int64_t k = k_first; k < k_end; k++) {
-        const double t = start + h * (double)k;
+        const double t = clock ? *clock : start + h * (double)k;
+        if (clock) *clock += h;
         if (n_external > 0) {
             const double *source = external + (k - k_first) * n_external;
             for (int64_t j = 0; j < n_external; j++) signals[external_offset + j] = source[j];
