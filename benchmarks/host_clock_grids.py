@@ -4,10 +4,11 @@ the FMI Cross-Check export, at a 1 ms step and at a step exact in binary (2^-10 
     python benchmarks/host_clock_grids.py --fmucheck PATH/fmuCheck.linux64 --fmusim PATH/fmusim
 
 The two importers are built locally (they are not in the test suite, which cannot build them
-without network). The FMUs follow each host's communication points, so a host whose clock
-lands on other floating-point times than our master's (``start + k h``) integrates over steps a
-few ulps longer or shorter, and the plant's stick-slip friction carries that into its outputs.
-On a grid whose points are exact in binary every clock lands on the same times.
+without network). The FMUs sample on their own clock, but their mechanics' sub-steps start at the
+host's time and a host interpolates ``_in.csv`` at its own times, so a host whose clock lands on
+other floating-point times than our master's (``start + k h``) gets results a little different,
+which the plant's stick-slip friction carries on. On a grid whose points are exact in binary
+every clock lands on the same times.
 
 Prints, per FMU, the largest difference relative to each output's largest magnitude (all its
 outputs, every step, 10 s):
