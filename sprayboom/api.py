@@ -88,11 +88,11 @@ def build_fmus(out_dir: str | Path, *, fmi_versions: Sequence[int] = (2, 3), con
     return paths + write_system_files(out_dir, tuple(fmi_versions))
 
 
-def simulate(system: "str | Path | System", stop_time_s: float | None = None, step_size_s: float | None = None, *,
+def simulate(system: str | Path | System, stop_time_s: float | None = None, step_size_s: float | None = None, *,
              parameters: Mapping[str, Any] | None = None, inputs: Any = None, outputs: Sequence[str] | None = None,
              output_interval_s: float | None = None, output: str | Path | None = None,
              scheme: str = "gauss-seidel", allow_outside_sources: bool = False,
-             progress: bool | None = False) -> "np.ndarray | StreamedResult":
+             progress: bool | None = False) -> np.ndarray | StreamedResult:
     """Co-simulate a system at a fixed communication step (our master, on fmpy's FMI calls).
 
     Parameters
@@ -134,7 +134,7 @@ def simulate(system: "str | Path | System", stop_time_s: float | None = None, st
 
 
 def identify(plant_fmu: str | Path, *, parameters: Mapping[str, Any] | None = None, out_dir: str | Path | None = None,
-             progress: bool | None = False, **settings: Any) -> "Identification":
+             progress: bool | None = False, **settings: Any) -> Identification:
     """Identify the plant FMU as the paper's section 3 does (it is treated as the lab rig).
 
     Four periodic excitations in common and differential mode, the errors-in-variables FRFs,
@@ -177,8 +177,8 @@ def identify(plant_fmu: str | Path, *, parameters: Mapping[str, Any] | None = No
     return result
 
 
-def design(identification: "Identification", *, out_dir: str | Path | None = None,
-           **settings: Any) -> "SuspensionController":
+def design(identification: Identification, *, out_dir: str | Path | None = None,
+           **settings: Any) -> SuspensionController:
     """Design the suspension controller from an identification (the paper's section 4).
 
     Per channel the mixed-sensitivity H-infinity controller ``min ||[W S; beta T]||_inf`` with
@@ -220,8 +220,8 @@ def design(identification: "Identification", *, out_dir: str | Path | None = Non
     return controller
 
 
-def run_campaign(spec: "str | Path | CampaignSpec", out_dir: str | Path | None = None, *, workers: int | None = None,
-                 scheduler: str | None = None, resume: bool = False, progress: bool | None = False) -> "CampaignTable":
+def run_campaign(spec: str | Path | CampaignSpec, out_dir: str | Path | None = None, *, workers: int | None = None,
+                 scheduler: str | None = None, resume: bool = False, progress: bool | None = False) -> CampaignTable:
     """Run a campaign: each sample's closed loop with the controller off and on, on dask.
 
     Parameters
@@ -267,9 +267,9 @@ def run_campaign(spec: "str | Path | CampaignSpec", out_dir: str | Path | None =
     return table
 
 
-def dose(result: "str | Path | np.ndarray", speed_m_s: float, *, nozzle_spacing_m: float = 0.5, height_m: float = 0.5,
+def dose(result: str | Path | np.ndarray, speed_m_s: float, *, nozzle_spacing_m: float = 0.5, height_m: float = 0.5,
          fan_angle_deg: float = 110.0, settle_s: float | None = None,
-         out_dir: str | Path | None = None) -> "DoseAnalysis":
+         out_dir: str | Path | None = None) -> DoseAnalysis:
     """The spray deposit on the ground of a run and how uniform it is.
 
     Parameters
