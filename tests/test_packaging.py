@@ -6,7 +6,7 @@ The fresh environment has no pip packages of its own: the test environment's sit
 appended to its path by a ``.pth`` file after the wheel is installed (so pip sees an empty
 environment), which gives it numpy, fmpy and the rest without a download. Its own
 site-packages comes first, so ``import sprayboom`` is the wheel's; the test checks that.
-Measured here: about 40 s in all (the two builds 10 s, the FMUs 10 s).
+Measured here: 28 s for the module on a quiet machine (the sdist and the wheel: 2 s).
 """
 
 from __future__ import annotations
