@@ -213,9 +213,8 @@ def test_no_file_names_a_module_outside_the_namespace():
     """Docstrings, comments, strings and the README name modules as sprayboom.x too: the rename
     script finds nothing left to rename (after a merge it lists what came in with old names)."""
     renamer, rename = _renamer().Renamer(), []
-    for path in _renamer().tracked_files():
-        # the script and this test hold old names on purpose
-        if path.is_file() and path.name not in ("rename_to_namespace.py", "test_architecture.py"):
+    for path in _renamer().tracked_files():   # but the script and this test
+        if path.is_file():
             new = renamer.file(path)
             if new is not None and new != path.read_text(encoding="utf-8"):
                 rename.append(str(path.relative_to(ROOT)))

@@ -143,9 +143,14 @@ def _statement_keyword(tokens: list[tokenize.TokenInfo], j: int) -> str | None:
     return tokens[j].string if tokens[j].type == tokenize.NAME else None
 
 
+# the script and the layering test hold the old names on purpose
+HOLDS_OLD_NAMES = ("tools/rename_to_namespace.py", "tests/test_architecture.py")
+
+
 def tracked_files() -> list[Path]:
+    """Every file git tracks, but those that hold the old names on purpose."""
     listed = subprocess.run(["git", "ls-files"], cwd=ROOT, capture_output=True, text=True, check=True).stdout
-    return [ROOT / line for line in listed.splitlines() if line]
+    return [ROOT / line for line in listed.splitlines() if line and line not in HOLDS_OLD_NAMES]
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -154,10 +159,10 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--check", action="store_true", help="change nothing; exit 1 if a file would change")
     args = parser.parse_args(argv)
     renamer = Renamer()
-    here = Path(__file__).resolve()
+    skipped = {ROOT / name for name in HOLDS_OLD_NAMES}
     changed = []
     for path in [p.resolve() for p in args.files] or tracked_files():
-        if path == here or not path.is_file():
+        if path in skipped or not path.is_file():
             continue
         new = renamer.file(path)
         if new is None or new == path.read_text(encoding="utf-8"):
