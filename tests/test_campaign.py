@@ -32,6 +32,7 @@ from sprayboom.studies.campaign import (CSV_NAME, CampaignFileError, CampaignRun
                               build_campaign_fmus, check_variables, read_campaign_fmus, read_campaign_spec,
                               read_rows_csv, run_campaign, run_campaigns, run_off_runs, sample_plan,
                               write_campaign_spec)
+from tests.interrupts import popen_interruptible
 
 DASK = Path(sys.executable).with_name("dask")
 
@@ -389,7 +390,7 @@ def test_ctrl_c_leaves_a_valid_partial_csv_and_resume_finishes(spec6, tmp_path, 
     spec = replace(spec6, samples=10, duration_s=40.0)
     path = _spec_toml(spec, tmp_path / "spec.toml")
     out = tmp_path / "out"
-    process = subprocess.Popen([sys.executable, "-m", "sprayboom.cli", "campaign", str(path), "--out", str(out),
+    process = popen_interruptible([sys.executable, "-m", "sprayboom.cli", "campaign", str(path), "--out", str(out),
                                 "--workers", "1"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     csv = out / CSV_NAME
     deadline = time.monotonic() + 120

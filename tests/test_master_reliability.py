@@ -26,6 +26,7 @@ from sprayboom.cosim.ssp import read_ssp, write_ssp
 from sprayboom.cosim.system import ComponentSpec, Connection, System
 from sprayboom.models.suspension import boom_suspension
 from sprayboom.cli import main as cli_main
+from tests.interrupts import popen_interruptible
 
 ROOT = Path(__file__).resolve().parents[1]
 TIPS = ["BoomPlant.tip_left", "BoomPlant.tip_right"]
@@ -130,7 +131,7 @@ def test_ctrl_c_during_a_run_leaves_no_partial_file(fmu_dir, tmp_path, monkeypat
 @pytest.mark.slow
 def test_a_real_ctrl_c_stops_the_c_kernel_between_chunks_and_leaves_no_file(ssp_files, tmp_path):
     out = tmp_path / "r.csv"
-    process = subprocess.Popen([sys.executable, "-m", "sprayboom.cli", "simulate", str(ssp_files[2]), "--stop-time",
+    process = popen_interruptible([sys.executable, "-m", "sprayboom.cli", "simulate", str(ssp_files[2]), "--stop-time",
                                 "3600", "--output", str(out), "--engine", "c"], cwd=ROOT, stdout=subprocess.PIPE,
                                stderr=subprocess.PIPE, text=True)
     partial = tmp_path / "r.csv.part"
