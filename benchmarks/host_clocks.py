@@ -5,18 +5,15 @@ difference over the run and that relative to the output's largest magnitude."""
 
 from __future__ import annotations
 
-import sys
 import tempfile
 from pathlib import Path
 
 import numpy as np
 
-sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
-
-from sprayboom.fmubuild.build import build_all  # noqa: E402
-from sprayboom.cosim.master import simulate_system  # noqa: E402
-from sprayboom.fmubuild.harness import FmuBinary, compile_tool, host_clock_runs  # noqa: E402
-from sprayboom.models.suspension import boom_suspension  # noqa: E402
+from sprayboom.fmubuild.build import build_all
+from sprayboom.cosim.master import simulate_system
+from sprayboom.fmubuild.harness import FmuBinary, compile_tool, host_clock_runs
+from sprayboom.models.suspension import boom_suspension
 
 STEPS = 100_000
 CLOSED_LOOP = ["BoomPlant.a_left", "BoomPlant.a_right", "BoomPlant.tip_left", "BoomPlant.tip_right",

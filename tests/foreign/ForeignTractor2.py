@@ -3,10 +3,10 @@ declares no units, so the SSP file's connectors give them (mm, km/h, mrad, mrad/
 
 from pythonfmu import Fmi2Causality, Fmi2Slave, Real
 
-from wrapped_tractor import INPUTS, OUTPUTS, InnerTractor
+from wrapped_tractor import INPUTS, OUTPUTS, WrapsInnerTractor
 
 
-class ForeignTractor2(Fmi2Slave):
+class ForeignTractor2(WrapsInnerTractor, Fmi2Slave):
     author = "sprayboom tests"
     description = "Our Tractor with other names and units, exported by pythonfmu"
 
@@ -24,32 +24,7 @@ class ForeignTractor2(Fmi2Slave):
     def setup_experiment(self, start_time, *args, **kwargs):
         self.start_time = start_time
 
-    def enter_initialization_mode(self):
-        self.inner = InnerTractor(self.resources, self.instance_name)
-        self.inner.start(self.start_time)  # outputs once the host has set the inputs (set_real)
-
     def set_real(self, vrs, values):
         super().set_real(vrs, values)
         if self.inner is not None:
             self._refresh()
-
-    def _refresh(self):
-        self.inner.set_inputs({n: getattr(self, n) for n in INPUTS})
-        for name, value in self.inner.outputs().items():
-            setattr(self, name, value)
-
-    def exit_initialization_mode(self):
-        self.inner.exit_initialization()
-        self._refresh()
-
-    def do_step(self, current_time, step_size):
-        self._refresh()
-        self.inner.step(current_time, step_size)
-        for name, value in self.inner.outputs().items():
-            setattr(self, name, value)
-        return True
-
-    def terminate(self):
-        if self.inner is not None:
-            self.inner.close()
-            self.inner = None

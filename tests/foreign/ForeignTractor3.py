@@ -4,10 +4,10 @@ gives (mm, km/h, mrad, mrad/s; or m, m/s, rad, rad/s), declared in its UnitDefin
 
 from pythonfmu3 import Fmi3Causality, Fmi3Slave, Fmi3Variability, Float64, Unit
 
-from wrapped_tractor import INPUTS, OUTPUTS, InnerTractor, units
+from wrapped_tractor import INPUTS, OUTPUTS, WrapsInnerTractor, units
 
 
-class ForeignTractor3(Fmi3Slave):
+class ForeignTractor3(WrapsInnerTractor, Fmi3Slave):
     author = "sprayboom tests"
     description = "Our Tractor with other names and units, exported by pythonfmu3"
 
@@ -30,32 +30,7 @@ class ForeignTractor3(Fmi3Slave):
     def setup_experiment(self, start_time):
         self.start_time = start_time
 
-    def enter_initialization_mode(self):
-        self.inner = InnerTractor(self.resources, self.instance_name)
-        self.inner.start(self.start_time)  # outputs once the host has set the inputs (set_float64)
-
     def set_float64(self, vrs, values):
         super().set_float64(vrs, values)
         if self.inner is not None:  # the outputs follow the inputs at once, as our Tractor's do
             self._refresh()
-
-    def _refresh(self):
-        self.inner.set_inputs({n: getattr(self, n) for n in INPUTS})
-        for name, value in self.inner.outputs().items():
-            setattr(self, name, value)
-
-    def exit_initialization_mode(self):
-        self.inner.exit_initialization()
-        self._refresh()
-
-    def do_step(self, current_time, step_size):
-        self.inner.set_inputs({n: getattr(self, n) for n in INPUTS})
-        self.inner.step(current_time, step_size)
-        for name, value in self.inner.outputs().items():
-            setattr(self, name, value)
-        return True
-
-    def terminate(self):
-        if self.inner is not None:
-            self.inner.close()
-            self.inner = None

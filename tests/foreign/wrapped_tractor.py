@@ -73,3 +73,34 @@ class InnerTractor:
         self.fmu.terminate()
         self.fmu.freeInstance()
         shutil.rmtree(self.folder, ignore_errors=True)
+
+
+class WrapsInnerTractor:
+    """The life cycle both foreign slaves share (put before the pythonfmu slave class): the inner
+    Tractor made at initialization, its outputs following the inputs at once (as our Tractor's
+    do: ``_refresh`` after each set), stepped at the host's communication points."""
+
+    def enter_initialization_mode(self):
+        self.inner = InnerTractor(self.resources, self.instance_name)
+        self.inner.start(self.start_time)  # outputs once the host has set the inputs
+
+    def _refresh(self):
+        self.inner.set_inputs({n: getattr(self, n) for n in INPUTS})
+        for name, value in self.inner.outputs().items():
+            setattr(self, name, value)
+
+    def exit_initialization_mode(self):
+        self.inner.exit_initialization()
+        self._refresh()
+
+    def do_step(self, current_time, step_size):
+        self.inner.set_inputs({n: getattr(self, n) for n in INPUTS})
+        self.inner.step(current_time, step_size)
+        for name, value in self.inner.outputs().items():
+            setattr(self, name, value)
+        return True
+
+    def terminate(self):
+        if self.inner is not None:
+            self.inner.close()
+            self.inner = None
