@@ -19,7 +19,7 @@ import control as ct
 import numpy as np
 
 from sprayboom.controller.assemble import (DiscreteController, LoopCheck, channel_provenance, check_loop,
-                                 discretise_controller, plant_mimo, to_design_file)
+                                           discretise_controller, plant_mimo, to_design_file)
 from sprayboom.controller.mixed_sensitivity import ChannelSynthesis
 from sprayboom.controller.gates import MarginRule, margin_check
 from sprayboom.controller.robustness import BetaIteration, PaperRule, SpikeRule, beta_iteration, fixed_beta

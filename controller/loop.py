@@ -10,7 +10,7 @@ import numpy as np
 
 from sprayboom.common.errors import SynthesisError
 from sprayboom.controller.linear_systems import (all_stable, freq, frequency_grid, origin_zero_count, pole_scale, refined_peak,
-                                       siso_polys)
+                                                 siso_polys)
 
 
 @dataclass(frozen=True, eq=False)

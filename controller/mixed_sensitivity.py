@@ -42,7 +42,7 @@ import numpy as np
 from sprayboom.common.errors import SynthesisError
 from sprayboom.controller.lft import SynthesisAttempt, hinf_lft
 from sprayboom.controller.linear_systems import (PlantStructureError, balance, companion_simo, freq, frequency_grid,
-                                       origin_zero_count, pole_scale, refined_peak, siso_polys)
+                                                 origin_zero_count, pole_scale, refined_peak, siso_polys)
 from sprayboom.controller.loop import Margins, loop_margins, verify
 
 

@@ -28,7 +28,7 @@ from sprayboom.fmubuild.compiler import compile_objects, link_shared_library
 from sprayboom.fmubuild.design_file import DesignFile, read_design_file
 from sprayboom.fmubuild.legal import LICENSE_IN_FMU, project_license
 from sprayboom.fmubuild.model_description import (build_description, fmi2_model_description, fmi3_model_description,
-                                        variables_html)
+                                                  variables_html)
 from sprayboom.fmubuild.platforms import Platform, native_platform, platforms_of_version
 from sprayboom.fmubuild.variables import ModelTable, discover_models, fmu_src_dir, model_header, parse_model_table, table_path
 

@@ -67,7 +67,7 @@ from sprayboom.models.suspension import COMPONENTS
 from sprayboom.plant.parameters import default_parameters
 from sprayboom.studies.calibration import ControlResult, control_designs, judge_control, loop_gain_margin, off_control
 from sprayboom.studies.campaign import (CampaignFmus, CampaignRun, CampaignSpec, CampaignTable, read_campaign_fmus,
-                              run_campaigns, run_off_runs, sample_plan, write_campaign_spec)
+                                        run_campaigns, run_off_runs, sample_plan, write_campaign_spec)
 from sprayboom.studies.stability import GATE_C_RUN_S
 
 MONTE_CARLO_TRACKS = ("rough", "smooth", "ISO-B", "ISO-C", "ISO-D")

@@ -61,11 +61,11 @@ from sprayboom.cosim.variables import FmuVariable, describe_fmu
 from sprayboom.fmubuild.build import build_all
 from sprayboom.models.suspension import COMPONENTS
 from sprayboom.studies.campaign_files import (CSV_NAME, SPEC_NAME, CampaignFileError, campaign_identity, format_cell,
-                                    read_rows_csv, resume_rows, write_rows_csv)
+                                              read_rows_csv, resume_rows, write_rows_csv)
 from sprayboom.studies.campaign_runs import (FMI_VERSION, OffRun, Sample, SampleFiles, blank_row, error_text, profile_name,
-                                   run_off, run_sample, sample_plan)
+                                             run_off, run_sample, sample_plan)
 from sprayboom.studies.campaign_spec import (METRIC_COLUMNS, SAMPLINGS, SPEED, CampaignSpec, CampaignSpecError, check_spec,
-                                   check_variables, read_campaign_spec, track_kind, write_campaign_spec)
+                                             check_variables, read_campaign_spec, track_kind, write_campaign_spec)
 
 if TYPE_CHECKING:
     from distributed import Client

@@ -38,11 +38,11 @@ from sprayboom.cosim.master import simulate_system
 from sprayboom.cosim.variables import describe_fmu
 from sprayboom.models.suspension import COMPONENTS, boom_suspension
 from sprayboom.models.tracks import (ARTIFICIAL_TRACK_N_MIN, ISO8608_CLASSES, ROUGH, SMOOTH, TrackSpec, generate_track,
-                           write_profile_csv)
+                                     write_profile_csv)
 from sprayboom.studies.campaign_spec import (BUILTIN_NAMES, ISO_LENGTH_UNIT_M, ISO_NAMES, METRIC_COLUMNS, SPEED, CampaignSpec,
-                                   track_kind)
+                                             track_kind)
 from sprayboom.studies.stability import (JUDGED, RULE, SETTLE_S, Limits, OffReference, StabilityMonitor, assess_stability,
-                               off_reference)
+                                         off_reference)
 
 FMI_VERSION = 2
 SIDES = ("left", "right")

@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 from sprayboom.controller.assemble import (U, V, assemble_mimo, channel_provenance, check_loop, discretise_controller,
-                                 plant_mimo, to_design_file, tustin)
+                                           plant_mimo, to_design_file, tustin)
 from sprayboom.controller.mixed_sensitivity import mixed_sensitivity
 from sprayboom.fmubuild.design_file import MAX_STATES, DesignFileError, read_design_file, write_design_file
 

@@ -21,7 +21,7 @@ from sprayboom.cosim.cluster import cluster_client
 from sprayboom.fmubuild.design_file import read_design_file
 from sprayboom.studies.acceptance import MonteCarloSettings, prepare_campaign
 from sprayboom.studies.calibration import (FULL_COMPENSATION_DESIGN, FULL_COMPENSATION_UNSTABLE, GAIN_MARGIN_FACTOR,
-                                 NEGATIVE_SCALE, POSITIVE_SHARE, scaled_design)
+                                           NEGATIVE_SCALE, POSITIVE_SHARE, scaled_design)
 from sprayboom.studies.campaign import CampaignRun, run_campaigns, run_off_runs
 
 pytestmark = pytest.mark.slow

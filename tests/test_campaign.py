@@ -29,9 +29,9 @@ from sprayboom.models.tracks import ROUGH, generate_track, write_profile_csv
 from sprayboom.reporting.campaign import campaign_figure, write_campaign
 from sprayboom.cli import main
 from sprayboom.studies.campaign import (CSV_NAME, CampaignFileError, CampaignRun, CampaignSpec, CampaignSpecError,
-                              build_campaign_fmus, check_variables, read_campaign_fmus, read_campaign_spec,
-                              read_rows_csv, run_campaign, run_campaigns, run_off_runs, sample_plan,
-                              write_campaign_spec)
+                                        build_campaign_fmus, check_variables, read_campaign_fmus, read_campaign_spec,
+                                        read_rows_csv, run_campaign, run_campaigns, run_off_runs, sample_plan,
+                                        write_campaign_spec)
 from tests.interrupts import popen_interruptible
 
 DASK = Path(sys.executable).with_name("dask")

@@ -15,7 +15,7 @@ from fmpy.util import read_ref_opt_file
 
 from sprayboom.common.provenance import sprayboom_version
 from sprayboom.models.cross_check import (MAX_CSV_BYTES, check_against_reference, export_cross_check, model_folder,
-                                simulate_from_inputs, validate_export)
+                                          simulate_from_inputs, validate_export)
 from sprayboom import cli
 
 MODELS = ("Track", "Tractor", "BoomPlant", "BoomController")

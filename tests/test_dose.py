@@ -20,7 +20,7 @@ from sprayboom.plant.arm_modes import mode_shape
 from sprayboom.reporting.dose import HEADLINE, comparison_document, comparison_table, dose_figure, write_dose
 from sprayboom import cli
 from sprayboom.studies.dose import (DEFLECTION_COLUMNS, REQUIRED_COLUMNS, DoseError, DoseSettings, analyse_dose, compare_dose,
-                          nozzle_motion, static_pattern, transverse_weights)
+                                    nozzle_motion, static_pattern, transverse_weights)
 from tests.test_cli import one_error_line
 
 V = 5.0 / 3.6  # the rough track's speed [m/s]

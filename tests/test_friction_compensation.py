@@ -11,7 +11,7 @@ import pytest
 
 from sprayboom.fmubuild.build import build_model
 from sprayboom.fmubuild.design_file import (DesignFileError, FrictionCompensation, pass_through_design, read_design_file,
-                                  write_design_file)
+                                            write_design_file)
 from sprayboom.identification.deadband import identify_deadband
 from sprayboom.plant.parameters import default_parameters
 from sprayboom.plant.rig import run_experiment, through_compensator

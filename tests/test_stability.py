@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from sprayboom.studies.stability import (JUDGED, RULE, Limits, StabilityError, StabilityMonitor, assess_stability,
-                               off_reference, shortest_judged_run_s, window_rms)
+                                         off_reference, shortest_judged_run_s, window_rms)
 
 DT = 1e-3
 T = np.arange(0.0, 600.0 + DT / 2, DT)
