@@ -7,7 +7,8 @@ import pytest
 
 from sprayboom.models.suspension import boom_suspension
 from sprayboom.common.errors import FMUError
-from sprayboom.cosim.master import simulate_system, stepping_order
+from sprayboom.cosim.master import simulate_system
+from sprayboom.cosim.plan import stepping_order
 from sprayboom.common.errors import SystemDescriptionError
 from sprayboom.cosim.system import ComponentSpec, Connection, check_system
 from sprayboom.cli import main as cli_main

@@ -21,6 +21,7 @@ import pytest
 from sprayboom.common.errors import FMUError, InputError, SystemDescriptionError
 from sprayboom.cosim import master
 from sprayboom.cosim.master import simulate_system
+from sprayboom.cosim.plan import initialize_plan, plan_run, stepping_order
 from sprayboom.cosim.results import ArrayRecorder
 from sprayboom.cosim.ssp import read_ssp, write_ssp
 from sprayboom.cosim.system import ComponentSpec, Connection, System
@@ -54,11 +55,11 @@ class CountingRecorder(ArrayRecorder):
 def test_rows_reach_the_recorder_chunk_by_chunk_and_a_streamed_csv_holds_the_same_values(fmu_dir, tmp_path):
     system = boom_suspension(fmu_dir, 2)
     variables = master.check_system(system)
-    order = master.stepping_order(system, variables)
-    plan = master.plan_run(system, variables, order, "gauss-seidel", TIPS, master.input_table(None, {}), 0.0, 1e-3)
+    order = stepping_order(system, variables)
+    plan = plan_run(system, variables, order, "gauss-seidel", TIPS, master.input_table(None, {}), 0.0, 1e-3)
     recorder = CountingRecorder(TIPS)
     try:
-        master.initialize_plan(plan, system, 0.0, 20.0)
+        initialize_plan(plan, system, 0.0, 20.0)
         master.run_plan(plan, 20_000, 10, recorder, progress=False)
     finally:
         for c in plan.components.values():
@@ -254,7 +255,7 @@ def test_a_feedthrough_self_loop_is_refused_like_a_loop_between_components(fmu_d
                                                      r"BoomController.u_left -> BoomController.a_right"):
         simulate_system(loop, 0.1, 1e-3, progress=False)
     # the loop through the plant, whose accelerations do not feed through from u, is broken there
-    assert master.stepping_order(s, master.check_system(s))[-2:] == ["BoomPlant", "BoomController"]
+    assert stepping_order(s, master.check_system(s))[-2:] == ["BoomPlant", "BoomController"]
 
 
 def test_a_self_loop_without_feedthrough_runs_with_a_one_step_delay(fmu_dir):
