@@ -39,7 +39,7 @@ import scipy.signal
 from sprayboom.common.errors import SynthesisError
 from sprayboom.common.provenance import software_versions
 from sprayboom.fmubuild.design_file import MAX_STATES, DesignFile, FrictionCompensation
-from sprayboom.identification.frf import U_PAPER, VT_PAPER
+from sprayboom.identification.decoupling import U_PAPER, VT_PAPER
 
 __all__ = [
     "U",

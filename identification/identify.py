@@ -28,9 +28,9 @@ import numpy as np
 from sprayboom.common.errors import IdentificationError
 from sprayboom.identification.excitation import Excitation, standard_excitations
 from sprayboom.identification.fit import OrderRow, RationalFit, UnstableFitError, choose_order, order_table
-from sprayboom.identification.frf import (FRF, LOW_POWER_FRACTION, AveragedFRF, Decoupled, average_frf, common_lines,
-                                          coupling_summary, decouple, distortion_summary, measure_frf, measure_frf_matrix,
-                                          running_median, to_modal)
+from sprayboom.identification.decoupling import Decoupled, coupling_summary, decouple, measure_frf_matrix, to_modal
+from sprayboom.identification.frf import (FRF, LOW_POWER_FRACTION, AveragedFRF, average_frf, common_lines,
+                                          distortion_summary, measure_frf, running_median)
 from sprayboom.plant.parameters import check_parameters, default_parameters
 from sprayboom.cosim.variables import describe_fmu
 from sprayboom.fmubuild.build import build_model

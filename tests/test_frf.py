@@ -12,27 +12,11 @@ from sprayboom.identification.excitation import (
     schroeder_multisine,
     standard_excitations,
 )
-from sprayboom.identification.frf import (
-    FRF,
-    U_PAPER,
-    VT_PAPER,
-    FRFError,
-    NotSteadyError,
-    SingularInputError,
-    UnexcitedLineError,
-    average_frf,
-    coupling_summary,
-    decouple,
-    distortion_summary,
-    first_steady_period,
-    frf_ev,
-    frf_matrix,
-    measure_frf,
-    measure_frf_matrix,
-    split_periods,
-    steadiness,
-    to_modal,
-)
+from sprayboom.identification.decoupling import (U_PAPER, VT_PAPER, coupling_summary, decouple, frf_matrix,
+                                                 measure_frf_matrix, to_modal)
+from sprayboom.identification.frf import FRF, average_frf, distortion_summary, frf_ev, measure_frf
+from sprayboom.identification.periods import (FRFError, NotSteadyError, SingularInputError, UnexcitedLineError,
+                                              first_steady_period, split_periods, steadiness)
 
 FS_HZ = 100.0
 N = 512
