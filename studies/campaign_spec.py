@@ -69,7 +69,8 @@ from sprayboom.common.values import parse_value
 from sprayboom.cosim.variables import FmuVariable
 from sprayboom.fmubuild.design_file import read_design_file
 from sprayboom.models.suspension import COMPONENTS
-from sprayboom.models.tracks import ISO8608_CLASSES, read_profile_csv
+from sprayboom.models.profiles import read_profile_csv
+from sprayboom.models.tracks import ISO8608_CLASSES
 from sprayboom.studies.stability import RULE, shortest_judged_run_s
 
 #: The pseudo-variable of the forward speed [m/s] (Track.speed and Tractor.speed alike).

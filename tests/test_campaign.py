@@ -25,7 +25,8 @@ import pytest
 
 from sprayboom.cosim.cluster import CACHE_FOLDER, FileSet, cluster_client, map_completed
 from sprayboom.cosim.parallel import run_parallel
-from sprayboom.models.tracks import ROUGH, generate_track, write_profile_csv
+from sprayboom.models.profiles import write_profile_csv
+from sprayboom.models.tracks import ROUGH, generate_track
 from sprayboom.reporting.campaign import campaign_figure, write_campaign
 from sprayboom.cli import main
 from sprayboom.studies.campaign import (CSV_NAME, CampaignFileError, CampaignRun, CampaignSpec, CampaignSpecError,

@@ -84,7 +84,7 @@ def test_every_layer_error_is_a_sprayboom_error():
     from sprayboom.identification.excitation import ExcitationError
     from sprayboom.identification.fit import FitError, UnstableFitError
     from sprayboom.identification.periods import FRFError, NotSteadyError
-    from sprayboom.models.tracks import ProfileError
+    from sprayboom.models.profiles import ProfileError
     from sprayboom.plant.parameters import ParameterError
 
     layer_classes = [errors.InputError, errors.BuildError, errors.FMUError, errors.SystemDescriptionError,

@@ -1,6 +1,6 @@
-"""One profile grammar, two readers: the Python reader (sprayboom.models.tracks.read_profile_csv) and the
+"""One profile grammar, two readers: the Python reader (sprayboom.models.profiles.read_profile_csv) and the
 Track FMU's C reader are fed the same corpus and must accept the same files with the same values
-(bit for bit) and refuse the same files naming the same line (the grammar: models/tracks.py)."""
+(bit for bit) and refuse the same files naming the same line (the grammar: models/profiles.py)."""
 
 from __future__ import annotations
 
@@ -10,7 +10,7 @@ import re
 import numpy as np
 import pytest
 
-from sprayboom.models.tracks import PROFILE_MAX_BYTES, ProfileError, read_profile_csv
+from sprayboom.models.profiles import PROFILE_MAX_BYTES, ProfileError, read_profile_csv
 from tests.fmi_raw import OK, SerializedState
 
 H = b"distance,z_left,z_right\n"

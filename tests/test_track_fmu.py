@@ -11,7 +11,8 @@ from sprayboom.common.errors import FMUError
 from sprayboom.cosim.component import Component
 from sprayboom.cosim.master import simulate_system
 from sprayboom.cosim.system import ComponentSpec, System
-from sprayboom.models.tracks import ROUGH, SMOOTH, generate_track, read_profile_csv, write_profile_csv, TrackProfile
+from sprayboom.models.profiles import TrackProfile, read_profile_csv, write_profile_csv
+from sprayboom.models.tracks import ROUGH, SMOOTH, generate_track
 
 VERSIONS = (2, 3)
 WHEELS = ["Track.z_fl", "Track.z_fr", "Track.z_rl", "Track.z_rr", "Track.distance"]

@@ -10,11 +10,10 @@ import numpy as np
 import pytest
 from scipy import integrate
 
-from sprayboom.models import tracks
-from sprayboom.models.tracks import (BUILTIN_TRACKS, ROUGH, SMOOTH, ProfileError, TrackProfile,
-                          coherence_rho, displacement_psd, fit_slope, generate_track,
-                          iso8608_class, left_right_coherence, profile_rms, read_profile_csv,
-                          spectral_lines, write_profile_csv)
+from sprayboom.models import profiles as profile_module, tracks
+from sprayboom.models.profiles import ProfileError, TrackProfile, read_profile_csv, write_profile_csv
+from sprayboom.models.tracks import (BUILTIN_TRACKS, ROUGH, SMOOTH, coherence_rho, displacement_psd, fit_slope,
+                                     generate_track, iso8608_class, left_right_coherence, profile_rms, spectral_lines)
 
 SPECS = [SMOOTH, ROUGH]
 IDS = [s.name for s in SPECS]
@@ -389,9 +388,9 @@ def test_missing_or_unreadable_csv_names_file(kind, tmp_path):
 
 
 def test_csv_reader_matches_the_documented_format():
-    # The format the C reader implements is the one in the module docstring.
-    assert tracks.CSV_HEADER == "distance,z_left,z_right"
-    assert "distance,z_left,z_right" in tracks.__doc__
+    # The format the C reader implements is the one in the profiles module's docstring.
+    assert profile_module.CSV_HEADER == "distance,z_left,z_right"
+    assert "distance,z_left,z_right" in profile_module.__doc__
     assert "approximate iso 5008; they are not its ordinates" in tracks.__doc__.lower()
     assert "not the ordinates of ISO 5008" in tracks.ISO5008_NOTE
 

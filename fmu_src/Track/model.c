@@ -1,6 +1,6 @@
 /* Track equations: profile lookup at distance speed * t; the CSV reader for profiles.
  *
- * The profile grammar is the one of models/tracks.py (module docstring, "The CSV format"); the
+ * The profile grammar is the one of models/profiles.py (module docstring); the
  * Python reader accepts and refuses the same files, naming the same line (tests/test_profile_grammar.py
  * feeds one corpus to both). In short: a regular file of at most 2^30 bytes without NUL bytes;
  * lines end in LF, a CR before it is dropped; line 1 is exactly distance,z_left,z_right; then rows
