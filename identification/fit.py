@@ -22,272 +22,34 @@ Algorithm (see DESIGN.md section 6 for why each step is there):
 5. stability check of the fitted poles.  When the fit is unstable, a restart constrained to
    stable denominators (product of second-order factors with positive coefficients, started
    from the reflected poles) is tried and accepted only if it fits (almost) as well; otherwise
-   the unstable model is reported: :class:`UnstableFitError` or ``stable=False``.
+   the unstable model is reported: :class:`~sprayboom.identification.rational.UnstableFitError` or ``stable=False``.
+
+The model and its errors are :mod:`sprayboom.identification.rational`; the choice of order by
+MDL is :mod:`sprayboom.identification.order`.
 
 Conventions: frequencies are given in Hz (``f_hz``) and converted to angular frequency
 ``w = 2 pi f`` [rad/s]; ``s`` is in rad/s.  Coefficient arrays are highest power first, as
 ``numpy.polyval`` and ``scipy.signal`` use them.
 """
-
 from __future__ import annotations
 
-from dataclasses import dataclass, field
-from typing import TYPE_CHECKING, Iterable, Sequence
+from typing import Sequence
 
 import numpy as np
 import scipy.optimize
 
 from sprayboom.common.checks import readonly
-from sprayboom.common.errors import IdentificationError
-
-if TYPE_CHECKING:
-    import control
-
-TRANSLATION_ORDER = 5
-"""Model order the paper chose for the translational (common-mode) channel sigma_t."""
-ROTATION_ORDER = 4
-"""Model order the paper chose for the rotational (differential-mode) channel sigma_r."""
+from sprayboom.identification.rational import FitError, RationalFit, damping, require_stable_fit
 
 # Relative fit errors below this are "numerically exact": a stabilised restart that fits this
 # well is accepted even if it is not within stabilise_rtol of an (also exact) unstable fit.
 _EXACT_FIT_FLOOR = 1e-10
 
 
-class FitError(IdentificationError, ValueError):
-    """A fit cannot be made: bad data or arguments (the message names the argument), or the
-    nonlinear least squares diverged."""
-
-
-class UnstableFitError(FitError):
-    """The fitted model has poles with non-negative real part.
-
-    Attributes
-    ----------
-    order : int
-        Model order ``n``.
-    poles : numpy.ndarray
-        The unstable poles [rad/s] (complex).
-    fit : RationalFit
-        The full (unstable) fit, for inspection.
-    """
-
-    def __init__(self, fit: "RationalFit", message: str) -> None:
-        super().__init__(message)
-        self.fit = fit
-        self.order = fit.order
-        self.poles = fit.unstable_poles
-
-
-@dataclass(frozen=True, eq=False)
-class RationalFit:
-    """Result of :func:`fit_rational`: ``P(s) = polyval(numerator, s) / polyval(denominator, s)``.
-
-    Attributes
-    ----------
-    order : int
-        Degree ``n`` of numerator and denominator.
-    numerator : numpy.ndarray
-        ``[b_n, ..., b_2, 0, 0]``, length ``n + 1``, highest power of ``s`` [rad/s] first; the
-        last two entries are exactly zero.
-    denominator : numpy.ndarray
-        ``[1, a_{n-1}, ..., a_0]``, length ``n + 1``, highest power first, monic.
-    poles : numpy.ndarray
-        Roots of the denominator [rad/s], complex.
-    zeros : numpy.ndarray
-        Roots of the numerator [rad/s], complex, including the double zero at ``s = 0``.
-    fit_error : float
-        Unweighted relative error ``sqrt(sum |sigma - P|^2 / sum |sigma|^2)`` over the fitted lines.
-    max_error : float
-        ``max_k |sigma_k - P_k| / |sigma_k|`` (worst relative error on a single line).
-    line_error : numpy.ndarray
-        ``|sigma_k - P_k| / |sigma_k|`` per fitted line.
-    stable : bool
-        True when all poles have ``Re < 0``.
-    condition : float
-        2-norm condition number of the final weighted residual Jacobian with respect to the
-        frequency-scaled parameters (``2N x (2n - 1)``).
-    levy_condition : float
-        Condition number of the first (plain Levy) frequency-scaled least-squares matrix.
-    band_hz : tuple[float, float]
-        Lowest and highest fitted line [Hz].
-    n_lines : int
-        Number of fitted lines ``N``.
-    n_parameters : int
-        Number of free real parameters, ``2n - 1``.
-    scale_rad_s : float
-        Frequency scale ``w_n`` [rad/s] used internally (``s = w_n p``).
-    numerator_scaled, denominator_scaled : numpy.ndarray
-        The same model in the scaled variable ``p = s / w_n`` (denominator monic), better
-        conditioned for evaluation; :meth:`response` uses these.
-    weighted_cost : float
-        Final value of ``sum |w_k (sigma_k - P_k)|^2`` (the minimised cost, weights included).
-    sk_iterations : int
-        Sanathanan-Koerner iterations done after the Levy start.
-    lm_iterations : int
-        Jacobian evaluations (outer iterations) of the final nonlinear least-squares run.
-    lm_nfev : int
-        Residual evaluations of that run.
-    converged : bool
-        Whether the nonlinear least-squares run met its tolerance (not stopped by ``max_nfev``).
-    stabilised : bool
-        True when the returned model comes from the stability-constrained restart.
-    notes : tuple[str, ...]
-        Human-readable remarks (stabilisation attempts and their outcome).
-    """
-
-    order: int
-    numerator: np.ndarray
-    denominator: np.ndarray
-    poles: np.ndarray
-    zeros: np.ndarray
-    fit_error: float
-    max_error: float
-    line_error: np.ndarray
-    stable: bool
-    condition: float
-    levy_condition: float
-    band_hz: tuple[float, float]
-    n_lines: int
-    n_parameters: int
-    scale_rad_s: float
-    numerator_scaled: np.ndarray
-    denominator_scaled: np.ndarray
-    weighted_cost: float
-    sk_iterations: int
-    lm_iterations: int
-    lm_nfev: int
-    converged: bool
-    stabilised: bool = False
-    notes: tuple[str, ...] = field(default_factory=tuple)
-
-    @property
-    def unstable_poles(self) -> np.ndarray:
-        """Poles [rad/s] with ``Re >= 0``."""
-        return self.poles[self.poles.real >= 0.0]
-
-    def response(self, f_hz: float | np.ndarray) -> np.ndarray:
-        """Complex frequency response ``P(j 2 pi f)``.
-
-        Parameters
-        ----------
-        f_hz : float or array_like
-            Frequency [Hz].
-
-        Returns
-        -------
-        numpy.ndarray
-            Complex response, same shape as ``f_hz`` (0-d for a scalar).
-        """
-        f = np.asarray(f_hz, dtype=float)
-        p = 2j * np.pi * f / self.scale_rad_s
-        return np.polyval(self.numerator_scaled, p) / np.polyval(self.denominator_scaled, p)
-
-    def to_statespace(self, minimal_tol: float | None = None) -> "control.StateSpace":
-        """State-space realisation as a python-control ``StateSpace`` (time in s, s in rad/s).
-
-        Built as the controllable canonical form of the frequency-scaled model (better
-        conditioned than the raw coefficients, and it carries exactly the fitted poles) and
-        then un-scaled: with ``s = w_n p``, ``x' = w_n (A_p x + B_p u)``, ``y = C_p x + D_p u``.
-        It has ``order`` states and is minimal whenever numerator and denominator share no
-        root, which holds for a generic fit.
-
-        Parameters
-        ----------
-        minimal_tol : float, optional
-            If given, additionally remove (near-)cancelling pole-zero pairs with
-            ``control.minreal(..., tol=minimal_tol)``, e.g. after an over-ordered fit on exact data.
-        """
-        import control  # local: python-control is slow to import and only needed here
-        import scipy.signal
-
-        a, b, c, d = scipy.signal.tf2ss(self.numerator_scaled, self.denominator_scaled)
-        w = self.scale_rad_s
-        sys = control.ss(w * a, w * b, c, d)
-        if minimal_tol is not None:
-            sys = control.minreal(sys, tol=minimal_tol, verbose=False)
-        return sys
-
-    def summary(self) -> str:
-        """A few lines of text: order, error, stability and the poles in Hz."""
-        lines = [
-            f"order {self.order} ({self.n_parameters} parameters, {self.n_lines} lines, "
-            f"{self.band_hz[0]:.3g}-{self.band_hz[1]:.3g} Hz)",
-            f"fit error {self.fit_error:.3e}, max line error {self.max_error:.3e}, "
-            f"cond(J) {self.condition:.3e}, stable: {self.stable}"
-            + (" (stabilised)" if self.stabilised else ""),
-            "poles: " + ", ".join(_format_pole(p) for p in self.poles),
-        ]
-        lines.extend(self.notes)
-        return "\n".join(lines)
-
-
-def mdl(fit: RationalFit) -> float:
-    """Minimum description length of a fit: ``V (1 + n_par ln(2F) / (2F))``, V the weighted cost
-    it minimised, F its number of lines (2F real equations). This is the MDL criterion of
-    Pintelon & Schoukens (System Identification: A Frequency Domain Approach, 2012, section
-    11.3): with weights of about 1/std(sigma_k), V is chi-square like, and each parameter has to
-    lower it by more than ln(2F)/(2F) of itself to be worth keeping."""
-    two_f = 2.0 * fit.n_lines
-    return float(fit.weighted_cost * (1.0 + fit.n_parameters * np.log(two_f) / two_f))
-
-
-def degenerate_poles(fit: RationalFit, band_hz: tuple[float, float]) -> np.ndarray:
-    """Poles [rad/s] that do not describe the plant in the excited ``band_hz`` [Hz]: beyond 10 times
-    its top or below 0.1 times its bottom (an order the data cannot support puts its extra poles
-    there, or as a pair at about 0 Hz)."""
-    f = np.abs(fit.poles) / (2.0 * np.pi)
-    return fit.poles[(f > 10.0 * band_hz[1]) | (f < 0.1 * band_hz[0])]
-
-
-@dataclass(frozen=True, eq=False)
-class OrderRow:
-    """One row of :func:`order_table`: the full :class:`RationalFit` of that order (possibly
-    unstable); its figures are the fit's own, judged against the excited band ``band_hz``."""
-
-    fit: RationalFit
-    band_hz: tuple[float, float] = (0.0, np.inf)
-
-    @property
-    def weighted_cost(self) -> float:
-        return self.fit.weighted_cost
-
-    @property
-    def mdl(self) -> float:
-        return mdl(self.fit)
-
-    @property
-    def degenerate(self) -> bool:
-        return degenerate_poles(self.fit, self.band_hz).size > 0
-
-    @property
-    def order(self) -> int:
-        return self.fit.order
-
-    @property
-    def n_parameters(self) -> int:
-        return self.fit.n_parameters
-
-    @property
-    def fit_error(self) -> float:
-        return self.fit.fit_error
-
-    @property
-    def max_error(self) -> float:
-        return self.fit.max_error
-
-    @property
-    def stable(self) -> bool:
-        return self.fit.stable
-
-    @property
-    def condition(self) -> float:
-        return self.fit.condition
-
-
 # ----------------------------------------------------------------------------- validation
 
 
-def _validate(
+def check_fit_arguments(
     f_hz: object,
     sigma: object,
     order: object,
@@ -434,18 +196,12 @@ def _nonlinear_ls(
 # ----------------------------------------------------------------------------- stabilisation
 
 
-def _damping(roots: np.ndarray) -> np.ndarray:
-    """-Re(r) / |r| of each root (1 for a root at the origin)."""
-    mag = np.abs(roots)
-    return np.where(mag > 0, -roots.real / np.where(mag > 0, mag, 1.0), 1.0)
-
-
 def _reflect(roots: np.ndarray, min_damping: float = 0.0) -> np.ndarray:
     """Mirror right-half-plane (and imaginary-axis) roots into the open left half plane, with at
     least 1.5 times ``min_damping`` (so the constrained restart starts strictly inside)."""
     r = np.asarray(roots, dtype=complex).copy()  # real input roots may become complex pairs
     floor = max(1e-3, 1.5 * min_damping)
-    bad = (r.real >= 0.0) | (_damping(r) < floor)
+    bad = (r.real >= 0.0) | (damping(r) < floor)
     mag = np.maximum(np.abs(r[bad]), 1e-6)
     re = np.maximum(np.abs(r[bad].real), floor * mag)
     im = np.sign(r[bad].imag) * np.sqrt(np.maximum(mag**2 - re**2, 0.0))
@@ -550,13 +306,6 @@ def _numerator_for(
     return b
 
 
-# ----------------------------------------------------------------------------- public API
-
-
-def _format_pole(p: complex) -> str:
-    return f"{p.real:+.4g}{p.imag:+.4g}j rad/s ({abs(p) / (2 * np.pi):.4g} Hz)"
-
-
 def fit_rational(
     f_hz: Sequence[float] | np.ndarray,
     sigma: Sequence[complex] | np.ndarray,
@@ -598,7 +347,7 @@ def fit_rational(
     max_nfev : int, optional
         Evaluation budget of that step (scipy's default when None).
     require_stable : bool
-        If True (default) an unstable final model raises :class:`UnstableFitError`; if False it
+        If True (default) an unstable final model raises :class:`~sprayboom.identification.rational.UnstableFitError`; if False it
         is returned with ``stable=False`` and the caller must check.
     stabilise : bool
         If the fit is unstable, try a stability-constrained restart from the reflected poles
@@ -622,7 +371,7 @@ def fit_rational(
     UnstableFitError
         ``require_stable`` and the final model has a pole with ``Re >= 0``.
     """
-    f, sig, w, n = _validate(f_hz, sigma, order, weights, band_hz)
+    f, sig, w, n = check_fit_arguments(f_hz, sigma, order, weights, band_hz)
     if isinstance(sk_iterations, bool) or int(sk_iterations) != sk_iterations or sk_iterations < 0:
         raise FitError(f"sk_iterations must be a non-negative integer, got {sk_iterations!r}")
     if method not in ("lm", "trf"):
@@ -673,7 +422,7 @@ def _linear_start(V: np.ndarray, sig: np.ndarray, w: np.ndarray, n: int, sk_iter
 
 
 def _acceptable(roots: np.ndarray, min_damping: float) -> bool:
-    return bool(np.all(roots.real < 0.0) and np.all(_damping(roots) >= min_damping))
+    return bool(np.all(roots.real < 0.0) and np.all(damping(roots) >= min_damping))
 
 
 def _stabilise(theta: np.ndarray, theta_sk: np.ndarray, sol: scipy.optimize.OptimizeResult, V: np.ndarray,
@@ -738,68 +487,3 @@ def _report(theta: np.ndarray, sol: scipy.optimize.OptimizeResult, V: np.ndarray
         lm_iterations=int(sol.njev) if sol.njev is not None else int(sol.nfev), lm_nfev=int(sol.nfev),
         converged=bool(sol.status > 0), stabilised=stabilised, notes=tuple(notes),
     )
-
-
-def require_stable_fit(fit: RationalFit) -> RationalFit:
-    """``fit`` itself if all its poles have Re < 0; else UnstableFitError naming the poles."""
-    if not fit.stable:
-        bad = fit.unstable_poles
-        msg = (
-            f"fitted order-{fit.order} model is unstable: {bad.size} pole(s) with Re >= 0: "
-            + ", ".join(_format_pole(q) for q in bad)
-            + f" (fit error {fit.fit_error:.3e})"
-        )
-        if fit.notes:
-            msg += "; " + "; ".join(fit.notes)
-        raise UnstableFitError(fit, msg)
-    return fit
-
-
-def order_table(
-    f_hz: Sequence[float] | np.ndarray,
-    sigma: Sequence[complex] | np.ndarray,
-    orders: Iterable[int] = range(2, 9),
-    excited_band_hz: tuple[float, float] | None = None,
-    **fit_kwargs,
-) -> list[OrderRow]:
-    """Fit every order in ``orders`` and tabulate the result (for order selection).
-
-    Parameters
-    ----------
-    f_hz, sigma
-        As for :func:`fit_rational` (frequencies in Hz).
-    orders : iterable of int
-        Orders to try, each >= 2.
-    excited_band_hz : (float, float), optional
-        The band the excitation covered [Hz], for :func:`degenerate_poles` (default: the lines').
-    **fit_kwargs
-        Passed to :func:`fit_rational`; ``require_stable`` is forced to False so that unstable
-        orders appear in the table (column ``stable``) instead of aborting it.
-
-    Returns
-    -------
-    list of OrderRow
-        One row per order, in the given order.
-    """
-    orders = list(orders)
-    if not orders:
-        raise FitError("orders is empty")
-    for o in orders:  # validate everything before the (slower) fits
-        _validate(f_hz, sigma, o, fit_kwargs.get("weights"), fit_kwargs.get("band_hz"))
-    fit_kwargs = {**fit_kwargs, "require_stable": False}
-    f = np.asarray(f_hz, dtype=float)
-    band = excited_band_hz or (float(f.min()), float(f.max()))
-    return [OrderRow(fit_rational(f_hz, sigma, o, **fit_kwargs), band) for o in orders]
-
-
-def choose_order(rows: Sequence[OrderRow], min_damping: float = 0.0) -> OrderRow:
-    """The row with the smallest :func:`mdl` among the stable, non-degenerate fits whose poles are
-    all damped at least ``min_damping``; FitError naming the orders if there is none."""
-    def usable(r: OrderRow) -> bool:
-        return r.stable and not r.degenerate and bool(np.all(_damping(r.fit.poles) >= min_damping))
-
-    candidates = [r for r in rows if usable(r)]
-    if not candidates:
-        raise FitError(f"no usable fit among orders {[r.order for r in rows]}: each is unstable, degenerate "
-                       f"(poles outside 0.1x-10x the excited band) or has poles damped less than {min_damping}")
-    return min(candidates, key=lambda r: r.mdl)

@@ -27,7 +27,8 @@ import numpy as np
 
 from sprayboom.common.errors import IdentificationError
 from sprayboom.identification.excitation import Excitation, standard_excitations
-from sprayboom.identification.fit import OrderRow, RationalFit, UnstableFitError, choose_order, order_table
+from sprayboom.identification.order import OrderRow, choose_order, order_table
+from sprayboom.identification.rational import RationalFit, UnstableFitError
 from sprayboom.identification.decoupling import Decoupled, coupling_summary, decouple, measure_frf_matrix, to_modal
 from sprayboom.identification.frf import (FRF, LOW_POWER_FRACTION, AveragedFRF, average_frf, common_lines,
                                           distortion_summary, measure_frf, running_median)
@@ -63,8 +64,8 @@ class IdentificationSettings:
         check, :data:`sprayboom.identification.frf.LOW_POWER_FRACTION`): a periodic random sequence's
         weakest lines are mostly distortion from its other lines and would pull the mean.
     order_selection : "mdl" (default): the order with the smallest MDL
-        (:func:`sprayboom.identification.fit.mdl`) among the stable, non-degenerate fits of orders 2-8
-        (:func:`sprayboom.identification.fit.choose_order`); "paper": the paper's orders ``fit_orders``.
+        (:func:`sprayboom.identification.order.mdl`) among the stable, non-degenerate fits of orders 2-8
+        (:func:`sprayboom.identification.order.choose_order`); "paper": the paper's orders ``fit_orders``.
     fit_orders : (translation, rotation), the paper's 5 and 4 (reported beside the chosen ones).
     fit_band_hz : band of the fit [Hz] (default: the excited band).
     weighting : "uncertainty" (default): each line weighted by the inverse standard deviation of

@@ -12,7 +12,7 @@ from matplotlib.figure import Figure
 
 from sprayboom.common.provenance import software_versions
 from sprayboom.common.tables import markdown_table
-from sprayboom.identification.fit import OrderRow
+from sprayboom.identification.order import OrderRow
 from sprayboom.identification.identify import CHANNELS, Identification
 from sprayboom.reporting.files import new_figure, save_figure, write_json, write_text
 
@@ -81,7 +81,7 @@ def summary_table(ident: Identification) -> str:
 
 
 def order_table(rows: Sequence[OrderRow], chosen: int | None = None, paper: int | None = None) -> str:
-    """Markdown table of :func:`sprayboom.identification.fit.order_table` rows: the weighted cost the fit
+    """Markdown table of :func:`sprayboom.identification.order.order_table` rows: the weighted cost the fit
     minimises, the MDL criterion, the unweighted relative error, stability and degeneracy."""
     body = []
     for r in rows:

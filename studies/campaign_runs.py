@@ -37,8 +37,8 @@ from sprayboom.common.errors import StudyError, one_line
 from sprayboom.cosim.master import simulate_system
 from sprayboom.cosim.variables import describe_fmu
 from sprayboom.models.suspension import COMPONENTS, boom_suspension
-from sprayboom.models.tracks import (ARTIFICIAL_TRACK_N_MIN, ISO8608_CLASSES, ROUGH, SMOOTH, TrackSpec, generate_track,
-                                     write_profile_csv)
+from sprayboom.models.profiles import write_profile_csv
+from sprayboom.models.tracks import ARTIFICIAL_TRACK_N_MIN, ISO8608_CLASSES, ROUGH, SMOOTH, TrackSpec, generate_track
 from sprayboom.studies.campaign_spec import (BUILTIN_NAMES, ISO_LENGTH_UNIT_M, ISO_NAMES, METRIC_COLUMNS, SPEED, CampaignSpec,
                                              track_kind)
 from sprayboom.studies.stability import (JUDGED, RULE, SETTLE_S, Limits, OffReference, StabilityMonitor, assess_stability,

@@ -82,7 +82,7 @@ def test_every_layer_error_is_a_sprayboom_error():
     from sprayboom.fmubuild.design_file import DesignFileError
     from sprayboom.fmubuild.variables import VariableTableError
     from sprayboom.identification.excitation import ExcitationError
-    from sprayboom.identification.fit import FitError, UnstableFitError
+    from sprayboom.identification.rational import FitError, UnstableFitError
     from sprayboom.identification.periods import FRFError, NotSteadyError
     from sprayboom.models.profiles import ProfileError
     from sprayboom.plant.parameters import ParameterError

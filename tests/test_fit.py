@@ -10,12 +10,9 @@ import pytest
 from scipy.optimize import linear_sum_assignment
 
 from sprayboom.reporting.identification import order_table as order_table_markdown
-from sprayboom.identification.fit import (
-    RationalFit,
-    UnstableFitError,
-    fit_rational,
-    order_table,
-)
+from sprayboom.identification.fit import fit_rational
+from sprayboom.identification.order import order_table
+from sprayboom.identification.rational import RationalFit, UnstableFitError
 
 TWO_PI = 2.0 * np.pi
 F_HZ = np.logspace(np.log10(0.2), np.log10(20.0), 200)  # 200 log-spaced lines, 0.2-20 Hz

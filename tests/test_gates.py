@@ -12,7 +12,8 @@ import pytest
 from sprayboom.controller.gates import MarginRule, margin_check
 from sprayboom.controller.mixed_sensitivity import mixed_sensitivity
 from sprayboom.controller.robustness import PaperRule, SpikeRule, check_paper, check_ratios, robustness_check
-from sprayboom.identification.fit import choose_order, degenerate_poles, fit_rational, order_table
+from sprayboom.identification.fit import fit_rational
+from sprayboom.identification.order import choose_order, degenerate_poles, order_table
 from sprayboom.identification.frf import FRF, average_frf
 
 N_LINES = 200
