@@ -3,7 +3,7 @@
 Per channel (translation, rotation): the identified model P, a washout H in series with the
 accelerometers, the mixed-sensitivity synthesis of
 :func:`sprayboom.controller.mixed_sensitivity.mixed_sensitivity` on H P with the band-stop S weight W, and
-the beta iteration of :func:`sprayboom.controller.robustness.beta_iteration` against the four measured
+the beta iteration of :func:`sprayboom.controller.beta_iteration.beta_iteration` against the four measured
 FRF_EV (times H). The channel controllers k = k_d H are assembled into K = V diag(k_t, k_r) U^T
 and discretised by Tustin (:mod:`sprayboom.controller.assemble`) into the design file of the
 BoomController FMU. :func:`design_controller` returns a :class:`SuspensionController`;
@@ -22,7 +22,8 @@ from sprayboom.controller.assemble import (DiscreteController, LoopCheck, channe
                                            discretise_controller, plant_mimo, to_design_file)
 from sprayboom.controller.mixed_sensitivity import ChannelSynthesis
 from sprayboom.controller.gates import MarginRule, margin_check
-from sprayboom.controller.robustness import BetaIteration, PaperRule, SpikeRule, beta_iteration, fixed_beta
+from sprayboom.controller.beta_iteration import BetaIteration, beta_iteration, fixed_beta
+from sprayboom.controller.robustness import PaperRule, SpikeRule
 from sprayboom.controller.weights import sensitivity_weight, washout_filter
 from sprayboom.cosim.parallel import run_parallel
 from sprayboom.fmubuild.design_file import DesignFile

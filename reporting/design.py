@@ -11,7 +11,8 @@ from matplotlib.figure import Figure
 
 from sprayboom.common.tables import markdown_table
 from sprayboom.controller.design import CHANNELS, SuspensionController
-from sprayboom.controller.robustness import RobustnessCheck, iteration_table_markdown
+from sprayboom.controller.beta_iteration import iteration_table_markdown
+from sprayboom.controller.robustness import RobustnessCheck
 from sprayboom.reporting.files import new_figure, save_figure, write_text
 
 

@@ -59,7 +59,7 @@ from typing import Any, Callable, Mapping, Sequence
 
 from sprayboom.common.errors import StudyError
 from sprayboom.controller.design import CHANNELS, DesignSettings, SuspensionController, design_controller
-from sprayboom.controller.robustness import BETA_MAX
+from sprayboom.controller.beta_iteration import BETA_MAX
 from sprayboom.fmubuild.build import build_model, design_file_models
 from sprayboom.fmubuild.design_file import DesignFile, write_design_file
 from sprayboom.identification.identify import Identification

@@ -9,16 +9,8 @@ import numpy as np
 import pytest
 
 from sprayboom.controller.mixed_sensitivity import mixed_sensitivity
-from sprayboom.controller.robustness import (
-    SpikeRule,
-    beta_iteration,
-    check_ratios,
-    fixed_beta,
-    iteration_table_markdown,
-    longest_run,
-    multiplicative_error,
-    robustness_check,
-)
+from sprayboom.controller.beta_iteration import beta_iteration, fixed_beta, iteration_table_markdown
+from sprayboom.controller.robustness import SpikeRule, check_ratios, longest_run, multiplicative_error, robustness_check
 from sprayboom.reporting.design import robustness_figure
 
 TWO_PI = 2 * math.pi
