@@ -29,7 +29,7 @@ from typing import Any, Mapping
 from sprayboom.common.errors import InputError, SystemDescriptionError
 from sprayboom.common.values import parse_value, value_kind
 from sprayboom.cosim.system import ComponentSpec, Connection, System, connection_map
-from sprayboom.cosim.units import BASE_UNITS, Unit, connection_transform, convert, fmu_units
+from sprayboom.cosim.units import BASE_UNITS, Unit, connection_transform, convert, converts, fmu_units
 from sprayboom.cosim.variables import FmuVariable, describe_fmu
 
 NS = {
@@ -117,10 +117,10 @@ def system_structure(system: System, sources: dict[str, str]) -> str:
         factor, offset = connection_map(system, conn, variables)
         ends = (variables[conn.source_component][conn.source_variable].unit,
                 variables[conn.target_component][conn.target_variable].unit)
-        converts = bool(ends[0] and ends[1] and ends[0] != ends[1])
-        if converts:
+        converting = converts(*ends)
+        if converting:
             c.set("suppressUnitConversion", "true")
-        if factor != 1.0 or offset != 0.0 or converts:
+        if factor != 1.0 or offset != 0.0 or converting:
             ET.SubElement(c, _q("ssc", "LinearTransformation"), factor=repr(factor), offset=repr(offset))
     if units:
         ssd_units = ET.SubElement(root, _q("ssd", "Units"))
@@ -268,7 +268,6 @@ class _End:
     """What a connection needs of a component: its variables, its FMU's units and the units its
     SSD connectors declare."""
 
-    fmu: Path
     variables: Mapping[str, FmuVariable]
     units: Mapping[str, Unit]
     connector_units: Mapping[str, str]
@@ -330,9 +329,8 @@ def _connection(c: ET.Element, ssd: str, ssd_units: Mapping[str, Unit], ends: Ma
         _end_unit(ends[start], start_connector, ssd_units, where), _end_unit(ends[end], end_connector, ssd_units, where))
     definitions = {u: d for u, d in ((source_unit, source_def), (target_unit, target_def)) if u and d}
     factor, offset = connection_transform(factor, offset, suppress, source_unit, target_unit, definitions, where)
-    converts = bool(source_unit and target_unit and source_unit != target_unit)
     return Connection(f"{start}.{start_connector}", f"{end}.{end_connector}", factor, offset,
-                      suppress_unit_conversion=suppress or converts)
+                      suppress_unit_conversion=suppress or converts(source_unit, target_unit))
 
 
 def read_ssp(path: str | Path, validate: bool = True, allow_outside: bool = False) -> System:
@@ -410,10 +408,10 @@ def read_ssp(path: str | Path, validate: bool = True, allow_outside: bool = Fals
                 raw += _raw_parameters(inline, f"{ssd}: component {cname}",
                                        {**ssd_units, **_units(inline.find("ssv:Units", NS), str(ssd))})
         variables = describe_fmu(fmu).variables
-        known = {**ssd_units, **fmu_units(fmu)}
-        parameters = {p.name: _typed_parameter(p, cname, variables, known) for p in raw}
+        units = fmu_units(fmu)
+        parameters = {p.name: _typed_parameter(p, cname, variables, {**ssd_units, **units}) for p in raw}
         components.append(ComponentSpec(cname, fmu, parameters))
-        ends[cname] = _End(fmu, variables, fmu_units(fmu), _connector_units(c))
+        ends[cname] = _End(variables, units, _connector_units(c))
     connections = [_connection(c, str(ssd), ssd_units, ends)
                    for c in system_el.findall("ssd:Connections/ssd:Connection", NS)]
     stop_time = step_size = None

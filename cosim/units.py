@@ -78,13 +78,18 @@ def convert(value: float, unit: str, target: str, definitions: Mapping[str, Unit
     return ((source.factor * value + source.offset) - goal.offset) / goal.factor
 
 
+def converts(source_unit: str | None, target_unit: str | None) -> bool:
+    """Whether a connection between these units converts: both ends declare one and they differ."""
+    return bool(source_unit and target_unit and source_unit != target_unit)
+
+
 def connection_transform(factor: float, offset: float, suppress_unit_conversion: bool, source_unit: str | None,
                          target_unit: str | None, definitions: Mapping[str, Unit],
                          where: str) -> tuple[float, float]:
     """The (factor, offset) a connection applies to its source's value: the conversion from the
     source's unit into the target's, then the connection's linear transformation; the
     transformation alone where unit conversion is suppressed or an end declares no unit."""
-    if suppress_unit_conversion or not source_unit or not target_unit or source_unit == target_unit:
+    if suppress_unit_conversion or not converts(source_unit, target_unit):
         return factor, offset
     a, b = conversion(source_unit, target_unit, definitions, where)
     return factor * a, factor * b + offset

@@ -12,7 +12,7 @@ from sprayboom.studies.stability import RULE, StabilityRule
 def judged_on_text(duration_s: float, rule: StabilityRule = RULE) -> str:
     """What a run of ``duration_s`` [s] is judged on, in one sentence."""
     windows = rule.windows(duration_s)
-    tested = ("all four tests" if windows >= 2 * rule.growth_windows else
+    tested = ("all four tests" if rule.tests_growth(duration_s) else
               f"(a), (b) and (d) only (the growth test needs {2 * rule.growth_windows} windows, runs of "
               f"{rule.growth_run_s:g} s)")
     return f"A {duration_s:g} s run has {windows} window{'s' if windows != 1 else ''} and is judged on {tested}."
@@ -37,7 +37,7 @@ def calibration_table(controls: Sequence[ControlResult]) -> str:
     """Markdown: each calibration control, what was expected, what the criterion said."""
     rows = []
     for c in controls:
-        flagged = [str(r["sample"]) for r in c.rows if not r["stable"] or r["error"]]
+        flagged = [str(sample) for sample in c.flagged_samples]
         rows.append((c.kind, c.name + (f" ({c.note})" if c.note else ""), c.expected,
                      f"{c.flagged} of {c.samples}" + (f": {', '.join(flagged[:12])}{' ...' if len(flagged) > 12 else ''}"
                                                       if flagged else ""),

@@ -48,7 +48,7 @@ from sprayboom.reporting.files import output_folder, save_figure, write_json, wr
 from sprayboom.reporting.identification import write_identification
 from sprayboom.reporting.summary import summary_document, summary_markdown
 from sprayboom.reporting.validation import tips_figure
-from sprayboom.studies.acceptance import Acceptance, MonteCarloSettings, controller_fmus, gate_c, plant_box
+from sprayboom.studies.acceptance import Acceptance, MonteCarloSettings, controller_fmus, gate_c, plant_parameter_box
 from sprayboom.studies.design_variant import VARIANTS, DesignVariant, choose_shipped
 from sprayboom.studies.dose import compare_dose
 from sprayboom.studies.isolation import isolation_bound
@@ -91,10 +91,8 @@ def run_main_job(out_dir: str | Path, identification: IdentificationSettings = I
             write_identification(idents["without_compensation"], out)
             folder = out / "variants" / "with_compensation"
             stage.note("the dead band, then the plant behind the friction compensation")
-            box = plant_box(None, monte_carlo.speed_kmh)  # the compensation must be safe over gate (c)'s box
-            idents["with_compensation"] = identify_compensated(
-                plant, folder / "rig", identification, progress=bars, client=client,
-                box={name.split(".", 1)[1]: r for name, r in box.items() if name.startswith("BoomPlant.")})
+            idents["with_compensation"] = identify_compensated(  # safe over gate (c)'s box
+                plant, folder / "rig", identification, progress=bars, client=client, box=plant_parameter_box())
             write_identification(idents["with_compensation"], folder)
             deadband, inverse = idents["with_compensation"].deadband, idents["with_compensation"].compensation
             stage.summary = (f"the plant, and the plant behind the friction compensation (dead band "

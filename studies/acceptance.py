@@ -58,6 +58,7 @@ from pathlib import Path
 from typing import Any, Callable, Mapping, Sequence
 
 from sprayboom.common.errors import StudyError
+from sprayboom.cosim.cluster import cluster_client
 from sprayboom.controller.design import CHANNELS, DesignSettings, SuspensionController, design_controller
 from sprayboom.controller.beta_iteration import BETA_MAX
 from sprayboom.fmubuild.build import build_model, design_file_models
@@ -91,6 +92,12 @@ def plant_box(parameters: Mapping[str, Any] | None = None, speed_kmh: tuple[floa
     box.update({f"BoomPlant.{name}": r for name, r in ABSOLUTE.items()})
     box["speed"] = (speed_kmh[0] * KMH, speed_kmh[1] * KMH)
     return box
+
+
+def plant_parameter_box(parameters: Mapping[str, Any] | None = None) -> dict[str, tuple[float, float]]:
+    """:func:`plant_box`'s ranges of the plant's own parameters, by parameter name (no speed):
+    the box the friction compensation must be safe over."""
+    return {name.split(".", 1)[1]: r for name, r in plant_box(parameters).items() if name.startswith("BoomPlant.")}
 
 
 @dataclass(frozen=True)
@@ -272,7 +279,7 @@ def gate_c(candidates: Mapping[str, tuple[Identification, SuspensionController]]
         and the calibration's (``calibration/``)
     settings : the design settings the candidates were made with (beta None)
     monte : gate (c)'s settings
-    client : a dask Client (None: a local cluster for the runs)
+    client : a dask Client (None: one local cluster for all its runs)
     progress : the runs' progress bar (None: only on a terminal)
     note : hears what is being done
     labels : variant key -> its name in words
@@ -285,6 +292,10 @@ def gate_c(candidates: Mapping[str, tuple[Identification, SuspensionController]]
     """
     if settings.beta is not None:
         raise StudyError("gate (c) iterates beta: give DesignSettings with beta = None")
+    if client is None:  # one local cluster for the off runs and every beta step (none for one worker)
+        with cluster_client(None, monte.workers) as local:
+            if local is not None:
+                return gate_c(candidates, fixed_fmus, work_dir, settings, monte, local, progress, note, labels)
     say = note or (lambda text: None)
     labels = labels or {key: key for key in candidates}
     work = Path(work_dir)
@@ -372,4 +383,4 @@ def calibration_summary(controls: Sequence[ControlResult]) -> list[dict[str, Any
     """JSON-ready calibration controls."""
     return [{"control": c.name, "kind": c.kind, "expected": c.expected, "samples": c.samples, "flagged": c.flagged,
              "passed": c.passed, "note": c.note,
-             "flagged_samples": [r["sample"] for r in c.rows if not r["stable"] or r["error"]]} for c in controls]
+             "flagged_samples": c.flagged_samples} for c in controls]

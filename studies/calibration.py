@@ -74,6 +74,15 @@ class ControlResult:
     rows: tuple[Mapping[str, Any], ...]
     note: str = ""
 
+    @property
+    def flagged_samples(self) -> list[int]:
+        """The samples the criterion flagged (or that failed to run)."""
+        return [r["sample"] for r in self.rows if _flagged(r)]
+
+
+def _flagged(row: Mapping[str, Any]) -> bool:
+    return not row["stable"] or bool(row["error"])
+
 
 def scaled_design(design: DesignFile, factor: float, why: str) -> DesignFile:
     """``design`` with its output (C and D) scaled by ``factor``; the provenance says why."""
@@ -123,13 +132,15 @@ def _rows(rows: Sequence[Mapping[str, Any]]) -> tuple[Mapping[str, Any], ...]:
 
 def judge_control(control: ControlDesign, rows: Sequence[Mapping[str, Any]]) -> ControlResult:
     """A control's outcome from its campaign rows (a sample that failed to run counts against it)."""
-    flagged = sum(1 for r in rows if not r["stable"] or r["error"])
-    if control.kind == "negative":
-        passed = flagged == 0 and not any(r["error"] for r in rows)
+    flagged = sum(1 for r in rows if _flagged(r))
+    if any(r["error"] for r in rows):
+        passed = False
+    elif control.kind == "negative":
+        passed = flagged == 0
     elif control.samples is not None:
-        passed = flagged == len(rows) == len(control.samples) and not any(r["error"] for r in rows)
+        passed = flagged == len(rows) == len(control.samples)
     else:
-        passed = flagged >= POSITIVE_SHARE * len(rows) and not any(r["error"] for r in rows)
+        passed = flagged >= POSITIVE_SHARE * len(rows)
     return ControlResult(control.name, control.kind, control.expected, len(rows), flagged, passed, _rows(rows),
                          control.note)
 

@@ -240,6 +240,12 @@ def _sample_task(folder: Path, layout: Mapping[str, str], profiles: str, sample:
     return run_sample(_resolve(folder, layout, profiles), sample, duration_s, step_s, off, early_stop)
 
 
+def _wanted(plan: Sequence[Sample], samples: Sequence[int] | None) -> list[Sample]:
+    """The samples of ``plan`` that ``samples`` names (all for None)."""
+    wanted = None if samples is None else set(samples)
+    return [s for s in plan if wanted is None or s.index in wanted]
+
+
 def run_off_runs(spec: CampaignSpec, fmus: CampaignFmus, client: "Client | None" = None, *,
                  workers: int | None = None, progress: bool | None = None,
                  samples: Sequence[int] | None = None) -> dict[int, OffRun]:
@@ -249,7 +255,7 @@ def run_off_runs(spec: CampaignSpec, fmus: CampaignFmus, client: "Client | None"
     its design. A run that fails is an :class:`~sprayboom.studies.campaign_runs.OffRun` with its ``error``.
     """
     plan, _ = _checked_plan(spec, fmus)
-    todo = [s for s in plan if samples is None or s.index in set(samples)]
+    todo = _wanted(plan, samples)
     batch = _Batch([CampaignRun(spec, fmus)])
     layout, profiles = batch.sample_files(0)
     jobs = [(layout, profiles, s, spec.duration_s, spec.step_s) for s in todo]
@@ -258,8 +264,7 @@ def run_off_runs(spec: CampaignSpec, fmus: CampaignFmus, client: "Client | None"
         for index, result in map_completed(_off_task, jobs, where, files=batch.files, progress=progress,
                                            unit="run off", failed=lambda r: bool(r.error), errors="return"):
             if isinstance(result, BaseException):
-                result = OffRun(todo[index].index, spec.duration_s, None, (math.nan, math.nan), (), False, "", 0.0,
-                                error_text(result))
+                result = OffRun.failed(todo[index].index, spec.duration_s, error_text(result))
             out[todo[index].index] = result
     return out
 
@@ -271,8 +276,7 @@ def iter_campaigns(runs: Sequence[CampaignRun], client: "Client | None" = None, 
     plans = []
     for run in runs:
         plan, _ = _checked_plan(run.spec, run.fmus)
-        wanted = None if run.samples is None else set(run.samples)
-        plans.append([s for s in plan if wanted is None or s.index in wanted])
+        plans.append(_wanted(plan, run.samples))
     batch = _Batch(runs)
     jobs, owners = [], []
     for i, (run, plan) in enumerate(zip(runs, plans)):

@@ -195,6 +195,11 @@ class OffRun:
     wall_s: float
     error: str = ""
 
+    @classmethod
+    def failed(cls, sample: int, duration_s: float, error: str, wall_s: float = 0.0) -> "OffRun":
+        """The off run of a sample that could not run (``error`` says why)."""
+        return cls(sample, duration_s, None, (math.nan, math.nan), (), False, "", wall_s, error)
+
 
 def _limits(files: SampleFiles, sample: Sample) -> Limits:
     plant, controller = files.fmus["BoomPlant"], files.fmus["BoomController"]
@@ -259,8 +264,7 @@ def run_off(root: "str | Path | SampleFiles", sample: Sample, duration_s: float,
                       tuple(block_sums(off["time"], off[f"BoomPlant.tip_{s}"]) for s in SIDES),
                       null.stable, null.reason, time.perf_counter() - began)
     except Exception as exc:  # any failure is this sample's, never the campaign's
-        return OffRun(sample.index, duration_s, None, (math.nan, math.nan), (), False, "", time.perf_counter() - began,
-                      error_text(exc))
+        return OffRun.failed(sample.index, duration_s, error_text(exc), time.perf_counter() - began)
 
 
 def _check_finite(run: np.ndarray, label: str) -> None:

@@ -76,6 +76,10 @@ class StabilityRule:
         """Whole windows after settling in a run of ``duration_s`` [s]."""
         return max(0, math.floor((duration_s - self.settle_s) / self.window_s + 1e-9))
 
+    def tests_growth(self, duration_s: float) -> bool:
+        """Whether a run of ``duration_s`` [s] has the windows of the growth test (c)."""
+        return self.windows(duration_s) >= 2 * self.growth_windows
+
     @property
     def shortest_run_s(self) -> float:
         """The shortest run [s] the criterion can judge: settling and one window."""
@@ -298,21 +302,22 @@ def assess_stability(off: OffReference | Mapping[str, np.ndarray] | np.ndarray,
                              f"{duration:g} s run {planned}")
     dt = float(np.median(np.diff(t))) if t.size > 1 else 0.0
     n = min(planned, rule.windows(t_end))  # the whole windows the run reached
-    judged_on = "a, b, c, d" if planned >= 2 * rule.growth_windows else "a, b, d"
+    growth_tested = rule.tests_growth(duration)
+    judged_on = "a, b, c, d" if growth_tested else "a, b, d"
     tips = [np.asarray(on[name], dtype=float) for name in TIPS]
     rods = [np.asarray(on[name], dtype=float) for name in RODS]
     u = [np.asarray(on[name], dtype=float) for name in OUTPUTS]
     if not all(np.all(np.isfinite(x)) for x in tips + rods + u):
         return Stability(False, "a signal is not finite", judged_on, n, math.inf, math.nan, 1.0, t_end, False, t_end)
-    findings = _bounds_findings(max(float(np.max(np.abs(x))) for x in tips),
-                                max(float(np.max(np.abs(x))) for x in rods), limits, rule)
-    end_stop = max(float(np.max(np.abs(x))) for x in rods) > limits.free_travel_m
+    rod_max = max(float(np.max(np.abs(x))) for x in rods)
+    findings = _bounds_findings(max(float(np.max(np.abs(x))) for x in tips), rod_max, limits, rule)
+    end_stop = rod_max > limits.free_travel_m
     on_rms = np.array([window_rms(t, x, n, rule) for x in tips]).reshape(2, n)
     off_rms = reference.window_rms[:, :n]
     harm, found = _harm(on_rms, off_rms, rule)
     findings += [found] if found else []
     growth = math.nan
-    if judged_on == "a, b, c, d" and n == planned:
+    if growth_tested and n == planned:
         growth, found = _growth(on_rms, off_rms, rule)
         findings += [found] if found else []
     after = t >= rule.settle_s - 0.5 * dt

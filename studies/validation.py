@@ -7,8 +7,9 @@ about its mean over the run (after a settling time), left and right; the mean (t
 offset of the boom from the tractor, which the accelerometer feedback cannot see) is reported
 apart. Rod travel, chamber pressures and end-stop contact show what the hydraulics had to do.
 Whether the controller-on run is stable is the stated criterion of :mod:`sprayboom.studies.stability`
-(no end stop, no growth from the middle to the last third, no sustained clamp of u), judged
-beside the controller-off run of the same track and plant.
+(no end stop, no window where a tip moves much more than with the controller off, no growth
+over the run, no sustained clamp of u), judged beside the controller-off run of the same track
+and plant; the validation's 60 s runs have one window and are judged without the growth test.
 
 Plant variants the design never saw (:data:`PLANT_VARIANTS`) are run the same way. The runs
 return data; :mod:`sprayboom.reporting.validation` writes the tables and figures.

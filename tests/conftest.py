@@ -18,6 +18,7 @@ from sprayboom.controller.weights import sensitivity_weight
 from sprayboom.fmubuild.build import build_all
 from sprayboom.fmubuild.platforms import default_platforms
 from sprayboom.identification.identify import IdentificationSettings, identify
+from tests.fmi_raw import MODELS
 
 TWO_PI = 2 * math.pi
 _s = ct.tf("s")
@@ -44,6 +45,13 @@ def fmu_dir(tmp_path_factory) -> Path:
 def fmu(fmu_dir):
     """Path of an FMU: fmu("Track", 3)."""
     return lambda model, version=2: fmu_dir / f"fmi{version}" / f"{model}.fmu"
+
+
+@pytest.fixture(params=[(m, v) for m in MODELS for v in (2, 3)],
+                ids=[f"{m}-fmi{v}" for m in MODELS for v in (2, 3)])
+def target(request, raw_fmu):
+    """The abuse tests' target: every model, FMI 2 and 3, loaded by the raw driver."""
+    return raw_fmu(*request.param)
 
 
 @pytest.fixture(scope="session")
@@ -138,3 +146,19 @@ def rotation_plant() -> ct.TransferFunction:
 def weight4():
     """The 4th-order band-stop S weight of the synthetic tests (0.4-3 Hz, depth 0.2, peak 2)."""
     return sensitivity_weight(0.4, 3.0, 0.2, 2.0, order=4)
+
+
+@pytest.fixture(scope="session")
+def foreign_tractor(fmu, tmp_path_factory):
+    """The foreign tractor (tests/foreign_tractors.py) around our Tractor, built once per session and
+    kind: foreign_tractor("mm", 3) (units "mm": mm, km/h, mrad, mrad/s; "m": SI)."""
+    from tests.foreign_tractors import MILLI, SI, build_foreign_tractor
+
+    out, built = tmp_path_factory.mktemp("foreign_tractors"), {}
+
+    def get(units: str, version: int):
+        if (units, version) not in built:
+            built[units, version] = build_foreign_tractor(version, {"mm": MILLI, "m": SI}[units],
+                                                          fmu("Tractor", version), out / f"{units}{version}")
+        return built[units, version]
+    return get

@@ -24,6 +24,9 @@ OK, WARNING, DISCARD, ERROR, FATAL = 0, 1, 2, 3, 4
 
 _LOG2 = CFUNCTYPE(None, c_void_p, c_char_p, c_int, c_char_p, c_char_p)
 _LOG3 = CFUNCTYPE(None, c_void_p, c_int, c_char_p, c_char_p)
+#: every model the abuse tests drive (each in FMI 2 and 3)
+MODELS = ("Track", "Tractor", "BoomPlant", "BoomController")
+
 _ALLOC = CFUNCTYPE(c_void_p, c_size_t, c_size_t)
 _FREE = CFUNCTYPE(None, c_void_p)
 

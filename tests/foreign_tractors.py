@@ -14,19 +14,18 @@ from pathlib import Path
 
 from sprayboom.cosim.ssp import NS, system_structure
 from sprayboom.cosim.system import ComponentSpec, System
+from tests.foreign.wrapped_tractor import INPUTS, OUTPUTS
 
 FOREIGN = Path(__file__).resolve().parent / "foreign"
-#: our Tractor's names -> the foreign tractor's
-RENAMES = {"z_fl": "groundFL", "z_fr": "groundFR", "z_rl": "groundRL", "z_rr": "groundRR",
-           "x_mount": "surge", "v_mount": "surgeRate", "psi_mount": "yaw", "r_mount": "yawRate"}
+#: our Tractor's names -> the foreign tractor's (the wrapper's own tables)
+RENAMES = {ours: foreign for foreign, (ours, _) in {**INPUTS, **OUTPUTS}.items()}
 #: quantity -> [unit, factor into SI, base exponents] (wrapped_tractor.py); km/h: 1/3.6
 MILLI = {"length": ["mm", 0.001, {"m": 1}], "speed": ["km/h", 1 / 3.6, {"m": 1, "s": -1}],
          "angle": ["mrad", 0.001, {"rad": 1}], "angular_rate": ["mrad/s", 0.001, {"rad": 1, "s": -1}]}
 SI = {"length": ["m", 1.0, {"m": 1}], "speed": ["m/s", 1.0, {"m": 1, "s": -1}], "angle": ["rad", 1.0, {"rad": 1}],
       "angular_rate": ["rad/s", 1.0, {"rad": 1, "s": -1}]}
 #: foreign connector -> quantity
-QUANTITY = {"groundFL": "length", "groundFR": "length", "groundRL": "length", "groundRR": "length",
-            "surge": "length", "surgeRate": "speed", "yaw": "angle", "yawRate": "angular_rate"}
+QUANTITY = {foreign: quantity for foreign, (_, quantity) in {**INPUTS, **OUTPUTS}.items()}
 
 
 def build_foreign_tractor(version: int, units: dict, tractor_fmu: Path, folder: Path) -> Path:

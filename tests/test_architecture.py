@@ -10,6 +10,7 @@ import`` of one of the project's packages becomes an edge between packages.
 from __future__ import annotations
 
 import ast
+import functools
 import subprocess
 import sys
 import tomllib
@@ -199,8 +200,9 @@ def test_the_readme_layout_table_matches_the_tree():
     assert folders <= listed, f"missing from the README layout table: {sorted(folders - listed)}"
 
 
+@functools.lru_cache(maxsize=None)
 def _renamer():
-    """tools/rename_to_namespace.py (a script, not a package), loaded from its file."""
+    """tools/rename_to_namespace.py (a script, not a package), loaded once from its file."""
     import importlib.util
 
     spec = importlib.util.spec_from_file_location("rename_to_namespace", ROOT / "tools" / "rename_to_namespace.py")
@@ -212,8 +214,9 @@ def _renamer():
 def test_no_file_names_a_module_outside_the_namespace():
     """Docstrings, comments, strings and the README name modules as sprayboom.x too: the rename
     script finds nothing left to rename (after a merge it lists what came in with old names)."""
-    renamer, rename = _renamer().Renamer(), []
-    for path in _renamer().tracked_files():   # but the script and this test
+    tool = _renamer()
+    renamer, rename = tool.Renamer(), []
+    for path in tool.tracked_files():   # but the script and this test
         if path.is_file():
             new = renamer.file(path)
             if new is not None and new != path.read_text(encoding="utf-8"):

@@ -86,10 +86,9 @@ def test_committed_default_design_is_the_pipelines(plant_fmu, tmp_path):
     assert prov.get("status") != "placeholder" and "acceptance" in prov and prov["variant"] in (
         "with_compensation", "without_compensation")
     if committed.friction_compensation is not None:  # as the main job: safe over gate (c)'s box
-        from sprayboom.studies.acceptance import plant_box
+        from sprayboom.studies.acceptance import plant_parameter_box
 
-        box = {k.split(".", 1)[1]: r for k, r in plant_box().items() if k.startswith("BoomPlant.")}
-        ident = identify_compensated(plant_fmu(2), tmp_path / "rig", IdentificationSettings(), box=box)
+        ident = identify_compensated(plant_fmu(2), tmp_path / "rig", IdentificationSettings(), box=plant_parameter_box())
         inverse = ident.compensation
         assert inverse.deadband_extend == pytest.approx(committed.friction_compensation.deadband_extend, rel=1e-6)
         assert inverse.deadband_retract == pytest.approx(committed.friction_compensation.deadband_retract, rel=1e-6)

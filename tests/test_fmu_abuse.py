@@ -17,10 +17,8 @@ import threading
 import numpy as np
 import pytest
 
-from tests.fmi_raw import ERROR, OK, WARNING, Instance
+from tests.fmi_raw import ERROR, MODELS, OK, WARNING, Instance
 
-MODELS = ("Track", "Tractor", "BoomPlant", "BoomController")
-TARGETS = [(m, v) for m in MODELS for v in (2, 3)]
 H = 1e-3
 #: amplitude of the sine each model's inputs get in drive() (inputs of the physical size)
 AMPLITUDE = {"Tractor": 0.01, "BoomPlant": 0.01, "BoomController": 0.5, "Track": 0.0}
@@ -30,11 +28,6 @@ MAX_SUBSTEPS = 1e6  # FMU_MAX_SUBSTEPS, fmu_src/common/fmu_core.h
 def kinds(version: int) -> tuple[str, ...]:
     """The kinds of value, one per pair of FMI functions (an Enumeration uses FMI 2's Integer ones)."""
     return ("real", "int", "bool", "string") + (("enum",) if version == 3 else ())
-
-
-@pytest.fixture(params=TARGETS, ids=[f"{m}-fmi{v}" for m, v in TARGETS])
-def target(request, raw_fmu):
-    return raw_fmu(*request.param)
 
 
 # ---------------------------------------------------------------------------------------------

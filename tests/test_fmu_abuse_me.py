@@ -8,18 +8,8 @@ from __future__ import annotations
 
 import math
 
-import pytest
-
 from tests.fmi_raw import ERROR, OK, Instance
 from tests.test_fmu_abuse import refused
-
-MODELS = ("Track", "Tractor", "BoomPlant", "BoomController")
-TARGETS = [(m, v) for m in MODELS for v in (2, 3)]
-
-
-@pytest.fixture(params=TARGETS, ids=[f"{m}-fmi{v}" for m, v in TARGETS])
-def target(request, raw_fmu):
-    return raw_fmu(*request.param)
 
 
 def integrating(target) -> Instance:

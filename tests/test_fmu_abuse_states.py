@@ -14,12 +14,7 @@ import pytest
 
 from tests.fmi_raw import OK, WARNING, Instance, SerializedState
 from sprayboom.fmubuild.build import model_inputs
-from tests.test_fmu_abuse import H, TARGETS, drive, fresh_reference, new, refused
-
-
-@pytest.fixture(params=TARGETS, ids=[f"{m}-fmi{v}" for m, v in TARGETS])
-def target(request, raw_fmu):
-    return raw_fmu(*request.param)
+from tests.test_fmu_abuse import H, drive, fresh_reference, new, refused
 
 
 def variable_offsets(model: str) -> tuple[dict[str, tuple[int, str, int, int]], int]:

@@ -22,8 +22,8 @@ import pytest
 from sprayboom.cosim.master import simulate_system
 from sprayboom.cosim.ssp import PARAMETER_SET, read_ssp
 from sprayboom.models.suspension import boom_suspension
-from tests.foreign_tractors import (MILLI, build_foreign_tractor, declare_connector_units, edit_ssd, units_alone,
-                                   with_foreign_tractor, write_folder)
+from tests.foreign_tractors import (MILLI, declare_connector_units, edit_ssd, units_alone, with_foreign_tractor,
+                                   write_folder)
 
 DURATION, STEP = 2.0, 1e-3
 N = int(round(DURATION / STEP))
@@ -40,10 +40,9 @@ def archive(folder):
 
 
 @pytest.fixture(scope="module")
-def files(fmu, fmu_dir, tmp_path_factory):
+def files(foreign_tractor, fmu_dir, tmp_path_factory):
     out = tmp_path_factory.mktemp("engines_units")
-    tractor = build_foreign_tractor(3, MILLI, fmu("Tractor", 3), out / "tractor")
-    system = with_foreign_tractor(boom_suspension(fmu_dir, 3, controller_enabled=False), tractor)
+    system = with_foreign_tractor(boom_suspension(fmu_dir, 3, controller_enabled=False), foreign_tractor("mm", 3))
     b = write_folder(system, out / "b")
     a = edit_ssd(shutil.copytree(b, out / "a"), units_alone)
     return {"a": a, "b": b}
@@ -93,11 +92,10 @@ def test_ecos_reads_what_our_writer_writes_as_we_do(files, tmp_path, monkeypatch
 
 
 @pytest.fixture(scope="module")
-def files2(fmu, fmu_dir, tmp_path_factory):
+def files2(foreign_tractor, fmu_dir, tmp_path_factory):
     """The FMI 2 files: (a) the units on the SSD's connectors alone, (b) as our writer writes them."""
     out = tmp_path_factory.mktemp("engines_units_fmi2")
-    tractor = build_foreign_tractor(2, MILLI, fmu("Tractor", 2), out / "tractor")
-    system = with_foreign_tractor(boom_suspension(fmu_dir, 2, controller_enabled=False), tractor)
+    system = with_foreign_tractor(boom_suspension(fmu_dir, 2, controller_enabled=False), foreign_tractor("mm", 2))
     b = edit_ssd(write_folder(system, out / "b"), lambda root: declare_connector_units(root, MILLI))
     a = edit_ssd(shutil.copytree(b, out / "a"), units_alone)
     return {"a": a, "b": b}

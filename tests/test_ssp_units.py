@@ -19,7 +19,7 @@ from sprayboom.cosim.master import simulate_system
 from sprayboom.cosim.ssp import NS, read_ssp, write_ssp
 from sprayboom.models.suspension import boom_suspension
 from sprayboom import cli
-from tests.foreign_tractors import (MILLI, SI, build_foreign_tractor, declare_connector_units, edit_ssd,
+from tests.foreign_tractors import (MILLI, declare_connector_units, edit_ssd, tractor_connections,
                                     transformations_on_top, units_alone, with_foreign_tractor, write_folder)
 
 DURATION, STEP = 5.0, 1e-3
@@ -40,11 +40,8 @@ def ours(fmu_dir):
 
 
 @pytest.fixture(scope="module")
-def foreign(fmu, tmp_path_factory):
-    out = tmp_path_factory.mktemp("foreign_tractors")
-    return {("mm", 3): build_foreign_tractor(3, MILLI, fmu("Tractor", 3), out / "mm3"),
-            ("m", 3): build_foreign_tractor(3, SI, fmu("Tractor", 3), out / "m3"),
-            ("mm", 2): build_foreign_tractor(2, MILLI, fmu("Tractor", 2), out / "mm2")}
+def foreign(foreign_tractor):
+    return {kind: foreign_tractor(*kind) for kind in (("mm", 3), ("m", 3), ("mm", 2))}
 
 
 @pytest.fixture(scope="module")
@@ -66,8 +63,7 @@ def largest(a, b, names):
 
 def test_our_writer_writes_converting_connections_with_unit_conversion_suppressed(variants):
     root = ET.parse(variants["b"] / "SystemStructure.ssd").getroot()
-    converting = [c for c in root.iter(f"{{{NS['ssd']}}}Connection") if "Tractor" in
-                  (c.get("startElement"), c.get("endElement"))]
+    converting = tractor_connections(root)
     assert len(converting) == 8
     factors = {}
     for c in converting:

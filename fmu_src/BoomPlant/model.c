@@ -199,8 +199,9 @@ static void evaluate(const Instance *inst, const double x[], const Mount *m, con
         for (int k = 0; k < N_FRICTION; k++) dxdt[BRISTLES + k] = 0.0;
         return;
     }
-    double rate[N_FRICTION];
-    contact_rates(p, x, m, rate);
+    /* the contacts' rates, as contact_rates gives them: the rods' are those computed above */
+    const double rate[N_FRICTION] = {[SEAL_L] = rod_rate[LEFT], [SEAL_R] = rod_rate[RIGHT],
+                                     [SLEDGE] = x[RATES + X] - m->v, [JOINT] = x[RATES + PSI] - m->r};
     for (int k = 0; k < N_FRICTION; k++) dxdt[BRISTLES + k] = bristle_rate(f, k, rate[k], x[BRISTLES + k]);
     if (p->limits_enabled) {
         for (int k = 0; k < 4; k++) {

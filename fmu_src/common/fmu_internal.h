@@ -45,9 +45,17 @@ FmuStatus prepare_get(Instance *inst, const char *function);
 void state_free(FmuState *s);
 
 /* Model Exchange (fmu_me.c): the value of a continuous state, its derivative or an event
- * indicator addressed by value reference (FMI_ME_VR_*); false (logged) when it cannot be given. */
+ * indicator addressed by value reference (FMI_ME_VR_*); Error (logged) when it cannot be given.
+ * One getter call evaluates the derivatives and the indicators once each, on the first value
+ * reference that needs them (`reading`, cleared with ME_READING_NONE). */
+enum { ME_INDICATOR_ALLOC = MODEL_N_EVENT_INDICATORS > 0 ? MODEL_N_EVENT_INDICATORS : 1 };
+typedef struct {
+    bool have_derivatives, have_indicators;
+    double derivatives[FMU_STATE_ALLOC], indicators[ME_INDICATOR_ALLOC];
+} MeReading;
+#define ME_READING_NONE {.have_derivatives = false, .have_indicators = false}
 bool me_variable(const unsigned vr);
-FmuStatus me_get_variable(Instance *inst, const char *function, unsigned vr, double *value);
+FmuStatus me_get_variable(Instance *inst, const char *function, unsigned vr, MeReading *reading, double *value);
 const char *me_variable_name(unsigned vr, char *buffer, size_t size);
 
 #endif

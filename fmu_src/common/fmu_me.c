@@ -146,7 +146,6 @@ FmuStatus fmu_me_get_derivatives(Instance *inst, const char *function, double dx
     return FMU_OK;
 }
 
-enum { INDICATOR_ALLOC = MODEL_N_EVENT_INDICATORS > 0 ? MODEL_N_EVENT_INDICATORS : 1 };
 
 static FmuStatus indicators_now(Instance *inst, const char *function, double z[]) {
 #if MODEL_N_EVENT_INDICATORS > 0
@@ -158,25 +157,30 @@ static FmuStatus indicators_now(Instance *inst, const char *function, double z[]
 FmuStatus fmu_me_get_event_indicators(Instance *inst, const char *function, double z[], size_t nz) {
     if (check_array(inst, function, z, nz, MODEL_N_EVENT_INDICATORS, "nEventIndicators =") != FMU_OK) return FMU_ERROR;
     if (need_states(inst, function) != FMU_OK) return FMU_ERROR;
-    double all[INDICATOR_ALLOC];
+    double all[ME_INDICATOR_ALLOC];
     if (indicators_now(inst, function, all) != FMU_OK) return FMU_ERROR;
     if (nz > 0) memcpy(z, all, nz * sizeof(double));
     return FMU_OK;
 }
 
-FmuStatus me_get_variable(Instance *inst, const char *function, unsigned vr, double *value) {
+FmuStatus me_get_variable(Instance *inst, const char *function, unsigned vr, MeReading *reading, double *value) {
     if (need_states(inst, function) != FMU_OK) return FMU_ERROR;
     size_t k;
     const int kind = me_kind(vr, &k);
-    double states[FMU_STATE_ALLOC] = {0.0}, indicators[INDICATOR_ALLOC] = {0.0};
     if (kind == 0 && k < N_X) {
         *value = inst->d.x[k];
     } else if (kind == 1 && k < N_X) {
-        if (derivatives_now(inst, function, states) != FMU_OK) return FMU_ERROR;
-        *value = states[k];
+        if (!reading->have_derivatives) {
+            if (derivatives_now(inst, function, reading->derivatives) != FMU_OK) return FMU_ERROR;
+            reading->have_derivatives = true;
+        }
+        *value = reading->derivatives[k];
     } else if (kind == 2 && k < N_Z) {
-        if (indicators_now(inst, function, indicators) != FMU_OK) return FMU_ERROR;
-        *value = indicators[k];
+        if (!reading->have_indicators) {
+            if (indicators_now(inst, function, reading->indicators) != FMU_OK) return FMU_ERROR;
+            reading->have_indicators = true;
+        }
+        *value = reading->indicators[k];
     } else {
         fmu_error(inst, "%s: valueReference %u is not a variable of %s", function, vr, MODEL_NAME);
         return FMU_ERROR;

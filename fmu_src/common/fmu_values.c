@@ -201,6 +201,13 @@ static void store_value(void *target, const VariableInfo *info, const FmuValue *
 
 static void export_time(Instance *inst, void *values, size_t k, FmuExport convert) { convert(values, k, &inst->d.time); }
 
+/* Whether n more values fit after the k written (n_values SIZE_MAX: the host gave no count); logged if not. */
+static bool room_for(Instance *inst, const char *function, size_t n_values, size_t k, size_t n) {
+    if (n_values == SIZE_MAX || k + n <= n_values) return true;
+    fmu_error(inst, "%s: nValues = %zu is too small for the variables requested", function, n_values);
+    return false;
+}
+
 FmuStatus fmu_get_values(Instance *inst, const char *function, unsigned types, bool whole_arrays,
                          const unsigned vr[], size_t nvr, void *values, size_t n_values, FmuExport convert) {
     if (nvr > 0 && (!vr || !values)) {
@@ -208,23 +215,18 @@ FmuStatus fmu_get_values(Instance *inst, const char *function, unsigned types, b
         return FMU_ERROR;
     }
     if (prepare_get(inst, function) != FMU_OK) return FMU_ERROR;
+    MeReading reading = ME_READING_NONE;
     size_t k = 0;
     for (size_t i = 0; i < nvr; i++) {
         if (whole_arrays && vr[i] == VR_TIME && (types & VT_SET(VT_FLOAT64))) {
-            if (n_values != SIZE_MAX && k + 1 > n_values) {
-                fmu_error(inst, "%s: nValues = %zu is too small for the variables requested", function, n_values);
-                return FMU_ERROR;
-            }
+            if (!room_for(inst, function, n_values, k, 1)) return FMU_ERROR;
             export_time(inst, values, k++, convert);
             continue;
         }
         if (me_variable(vr[i]) && (types & VT_SET(VT_FLOAT64))) { /* a state, derivative or event indicator */
-            if (n_values != SIZE_MAX && k + 1 > n_values) {
-                fmu_error(inst, "%s: nValues = %zu is too small for the variables requested", function, n_values);
-                return FMU_ERROR;
-            }
+            if (!room_for(inst, function, n_values, k, 1)) return FMU_ERROR;
             double value;
-            if (me_get_variable(inst, function, vr[i], &value) != FMU_OK) return FMU_ERROR;
+            if (me_get_variable(inst, function, vr[i], &reading, &value) != FMU_OK) return FMU_ERROR;
             convert(values, k++, &value);
             continue;
         }
@@ -232,10 +234,7 @@ FmuStatus fmu_get_values(Instance *inst, const char *function, unsigned types, b
         const VariableInfo *info = find_typed(inst, function, vr[i], types, whole_arrays, &element);
         if (!info) return FMU_ERROR;
         const size_t n = whole_arrays ? info->count : 1;
-        if (n_values != SIZE_MAX && k + n > n_values) {
-            fmu_error(inst, "%s: nValues = %zu is too small for the variables requested", function, n_values);
-            return FMU_ERROR;
-        }
+        if (!room_for(inst, function, n_values, k, n)) return FMU_ERROR;
         for (size_t e = 0; e < n; e++) {
             const void *stored = value_pointer(&inst->d.v, info, element + e);
             if (info->type == VT_FLOAT64 && !isfinite(*(const double *)stored)) {
